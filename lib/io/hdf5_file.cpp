@@ -1,0 +1,322 @@
+#include "io/hdf5_file.hpp"
+
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <utility>
+
+namespace percola::h5 {
+namespace {
+
+struct Quiet {
+  Quiet() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+};
+const Quiet quiet_hdf5_errors;
+
+void check(herr_t status, const std::string& what) {
+  if (status < 0) throw Error(what);
+}
+
+std::string parent_of(const std::string& name) {
+  const auto pos = name.rfind('/');
+  if (pos == std::string::npos || pos == 0) return "/";
+  return name.substr(0, pos);
+}
+
+}  // namespace
+
+File File::create(const std::string& path) {
+  File f;
+  f.path_ = path;
+  f.tmp_path_ = path + ".tmp." + std::to_string(::getpid());
+  f.id_ = H5Fcreate(f.tmp_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  if (f.id_ < 0) {
+    f.tmp_path_.clear();
+    throw Error("cannot create " + path + " (is the folder there and writable?)");
+  }
+  f.writable_ = true;
+  return f;
+}
+
+File File::open(const std::string& path) {
+  if (!std::filesystem::exists(path)) throw Error("file not found: " + path);
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw Error(path + " is not an HDF5 file (or is truncated)");
+  File f;
+  f.path_ = path;
+  f.id_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f.id_ < 0) throw Error("cannot open " + path + " (truncated or damaged HDF5 file?)");
+  return f;
+}
+
+File::File(File&& o) noexcept
+    : id_(std::exchange(o.id_, -1)),
+      path_(std::move(o.path_)),
+      tmp_path_(std::exchange(o.tmp_path_, std::string())),
+      writable_(o.writable_) {}
+
+File& File::operator=(File&& o) noexcept {
+  if (this != &o) {
+    close();
+    id_ = std::exchange(o.id_, -1);
+    path_ = std::move(o.path_);
+    tmp_path_ = std::exchange(o.tmp_path_, std::string());
+    writable_ = o.writable_;
+  }
+  return *this;
+}
+
+File::~File() { close(); }
+
+void File::close() noexcept {
+  if (id_ >= 0) {
+    H5Fclose(id_);
+    id_ = -1;
+  }
+  if (!tmp_path_.empty()) {
+    std::remove(tmp_path_.c_str());
+    tmp_path_.clear();
+  }
+}
+
+void File::commit() {
+  if (!writable_ || tmp_path_.empty()) throw Error("commit() on a file not being created: " + path_);
+  if (H5Fflush(id_, H5F_SCOPE_GLOBAL) < 0) throw Error("cannot flush " + tmp_path_);
+  H5Fclose(id_);
+  id_ = -1;
+  std::error_code ec;
+  std::filesystem::rename(tmp_path_, path_, ec);
+  if (ec) {
+    std::remove(tmp_path_.c_str());
+    tmp_path_.clear();
+    throw Error("cannot rename " + tmp_path_ + " to " + path_ + ": " + ec.message());
+  }
+  tmp_path_.clear();
+}
+
+bool File::exists(const std::string& object) const {
+  if (object == "/") return true;
+  // Check each link along the path (H5Lexists requires the parents to exist).
+  std::string partial;
+  std::size_t start = (object[0] == '/') ? 1 : 0;
+  while (start <= object.size()) {
+    auto end = object.find('/', start);
+    if (end == std::string::npos) end = object.size();
+    partial += "/" + object.substr(start, end - start);
+    if (H5Lexists(id_, partial.c_str(), H5P_DEFAULT) <= 0) return false;
+    start = end + 1;
+  }
+  return true;
+}
+
+void File::create_group(const std::string& group) {
+  if (exists(group)) return;
+  ensure_parent_groups(group);
+  hid_t g = H5Gcreate2(id_, group.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  if (g < 0) throw Error("cannot create group " + group + " in " + path_);
+  H5Gclose(g);
+}
+
+void File::ensure_parent_groups(const std::string& name) {
+  const std::string parent = parent_of(name);
+  if (parent != "/") create_group(parent);
+}
+
+template <class T>
+void File::write_impl(const std::string& name, const std::vector<T>& data, std::int64_t type,
+                      const std::string& unit, const std::vector<std::size_t>& shape) {
+  ensure_parent_groups(name);
+  std::vector<hsize_t> dims;
+  if (shape.empty()) {
+    dims.push_back(data.size());
+  } else {
+    std::size_t total = 1;
+    for (auto s : shape) {
+      dims.push_back(s);
+      total *= s;
+    }
+    if (total != data.size()) throw Error("internal: shape does not match data for " + name);
+  }
+  hid_t space = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+  hid_t set = H5Dcreate2(id_, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Sclose(space);
+  if (set < 0) throw Error("cannot create dataset " + name + " in " + path_);
+  herr_t st = data.empty() ? 0 : H5Dwrite(set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data());
+  H5Dclose(set);
+  check(st, "cannot write dataset " + name + " in " + path_);
+  set_attr(name, "unit", unit);
+}
+
+void File::write(const std::string& n, const std::vector<double>& d, const std::string& u,
+                 const std::vector<std::size_t>& s) {
+  write_impl(n, d, H5T_NATIVE_DOUBLE, u, s);
+}
+void File::write(const std::string& n, const std::vector<std::int64_t>& d, const std::string& u,
+                 const std::vector<std::size_t>& s) {
+  write_impl(n, d, H5T_NATIVE_INT64, u, s);
+}
+void File::write(const std::string& n, const std::vector<std::uint64_t>& d, const std::string& u,
+                 const std::vector<std::size_t>& s) {
+  write_impl(n, d, H5T_NATIVE_UINT64, u, s);
+}
+void File::write(const std::string& n, const std::vector<std::int32_t>& d, const std::string& u,
+                 const std::vector<std::size_t>& s) {
+  write_impl(n, d, H5T_NATIVE_INT32, u, s);
+}
+
+std::vector<std::size_t> File::shape(const std::string& name) const {
+  if (!exists(name)) throw Error(path_ + ": missing dataset " + name);
+  hid_t set = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);
+  if (set < 0) throw Error(path_ + ": cannot open dataset " + name);
+  hid_t space = H5Dget_space(set);
+  const int rank = H5Sget_simple_extent_ndims(space);
+  std::vector<hsize_t> dims(rank > 0 ? rank : 0);
+  if (rank > 0) H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+  H5Sclose(space);
+  H5Dclose(set);
+  return {dims.begin(), dims.end()};
+}
+
+template <class T>
+std::vector<T> File::read_impl(const std::string& name, std::int64_t type) const {
+  std::size_t total = 1;
+  for (auto s : shape(name)) total *= s;
+  std::vector<T> out(total);
+  hid_t set = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);
+  herr_t st = total == 0 ? 0 : H5Dread(set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data());
+  H5Dclose(set);
+  check(st, path_ + ": cannot read dataset " + name + " (truncated file?)");
+  return out;
+}
+
+std::vector<double> File::read_doubles(const std::string& n) const {
+  return read_impl<double>(n, H5T_NATIVE_DOUBLE);
+}
+std::vector<std::int64_t> File::read_int64(const std::string& n) const {
+  return read_impl<std::int64_t>(n, H5T_NATIVE_INT64);
+}
+std::vector<std::uint64_t> File::read_uint64(const std::string& n) const {
+  return read_impl<std::uint64_t>(n, H5T_NATIVE_UINT64);
+}
+std::vector<std::int32_t> File::read_int32(const std::string& n) const {
+  return read_impl<std::int32_t>(n, H5T_NATIVE_INT32);
+}
+
+namespace {
+void write_attr_raw(hid_t file, const std::string& object, const std::string& name, hid_t type,
+                    const void* value, const std::string& path) {
+  if (H5Aexists_by_name(file, object.c_str(), name.c_str(), H5P_DEFAULT) > 0)
+    H5Adelete_by_name(file, object.c_str(), name.c_str(), H5P_DEFAULT);
+  hid_t space = H5Screate(H5S_SCALAR);
+  hid_t a = H5Acreate_by_name(file, object.c_str(), name.c_str(), type, space, H5P_DEFAULT,
+                              H5P_DEFAULT, H5P_DEFAULT);
+  H5Sclose(space);
+  if (a < 0) throw Error("cannot create attribute " + object + ":" + name + " in " + path);
+  herr_t st = H5Awrite(a, type, value);
+  H5Aclose(a);
+  check(st, "cannot write attribute " + object + ":" + name + " in " + path);
+}
+}  // namespace
+
+void File::set_attr(const std::string& object, const std::string& name, double value) {
+  if (object != "/" && !exists(object)) create_group(object);
+  write_attr_raw(id_, object, name, H5T_NATIVE_DOUBLE, &value, path_);
+}
+void File::set_attr(const std::string& object, const std::string& name, std::int64_t value) {
+  if (object != "/" && !exists(object)) create_group(object);
+  write_attr_raw(id_, object, name, H5T_NATIVE_INT64, &value, path_);
+}
+void File::set_attr(const std::string& object, const std::string& name, const std::string& value) {
+  if (object != "/" && !exists(object)) create_group(object);
+  hid_t type = H5Tcopy(H5T_C_S1);
+  H5Tset_size(type, value.empty() ? 1 : value.size());
+  H5Tset_cset(type, H5T_CSET_UTF8);
+  try {
+    write_attr_raw(id_, object, name, type, value.empty() ? "" : value.data(), path_);
+  } catch (...) {
+    H5Tclose(type);
+    throw;
+  }
+  H5Tclose(type);
+}
+
+bool File::has_attr(const std::string& object, const std::string& name) const {
+  if (!exists(object)) return false;
+  return H5Aexists_by_name(id_, object.c_str(), name.c_str(), H5P_DEFAULT) > 0;
+}
+
+namespace {
+hid_t open_attr(hid_t file, const std::string& object, const std::string& name,
+                const std::string& path) {
+  hid_t a = H5Aopen_by_name(file, object.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT);
+  if (a < 0) throw Error(path + ": missing attribute " + object + ":" + name);
+  return a;
+}
+}  // namespace
+
+double File::attr_double(const std::string& object, const std::string& name) const {
+  hid_t a = open_attr(id_, object, name, path_);
+  double v = 0;
+  herr_t st = H5Aread(a, H5T_NATIVE_DOUBLE, &v);
+  H5Aclose(a);
+  check(st, path_ + ": attribute " + object + ":" + name + " is not a number");
+  return v;
+}
+
+std::int64_t File::attr_int(const std::string& object, const std::string& name) const {
+  hid_t a = open_attr(id_, object, name, path_);
+  std::int64_t v = 0;
+  herr_t st = H5Aread(a, H5T_NATIVE_INT64, &v);
+  H5Aclose(a);
+  check(st, path_ + ": attribute " + object + ":" + name + " is not an integer");
+  return v;
+}
+
+std::string File::attr_string(const std::string& object, const std::string& name) const {
+  hid_t a = open_attr(id_, object, name, path_);
+  hid_t ftype = H5Aget_type(a);
+  if (H5Tget_class(ftype) != H5T_STRING) {
+    H5Tclose(ftype);
+    H5Aclose(a);
+    throw Error(path_ + ": attribute " + object + ":" + name + " is not text");
+  }
+  std::string out;
+  if (H5Tis_variable_str(ftype) > 0) {
+    char* buf = nullptr;
+    hid_t mtype = H5Tcopy(H5T_C_S1);
+    H5Tset_size(mtype, H5T_VARIABLE);
+    if (H5Aread(a, mtype, &buf) >= 0 && buf) {
+      out = buf;
+      H5free_memory(buf);
+    }
+    H5Tclose(mtype);
+  } else {
+    const std::size_t n = H5Tget_size(ftype);
+    std::string buf(n, '\0');
+    H5Aread(a, ftype, buf.data());
+    out = buf.c_str();
+  }
+  H5Tclose(ftype);
+  H5Aclose(a);
+  return out;
+}
+
+std::vector<std::string> File::attr_names(const std::string& object) const {
+  std::vector<std::string> names;
+  H5O_info_t info;
+  if (H5Oget_info_by_name2(id_, object.c_str(), &info, H5O_INFO_NUM_ATTRS, H5P_DEFAULT) < 0)
+    throw Error(path_ + ": no object " + object);
+  for (hsize_t i = 0; i < info.num_attrs; ++i) {
+    char buf[512];
+    ssize_t n = H5Aget_name_by_idx(id_, object.c_str(), H5_INDEX_CRT_ORDER, H5_ITER_INC, i, buf,
+                                   sizeof buf, H5P_DEFAULT);
+    if (n < 0)
+      n = H5Aget_name_by_idx(id_, object.c_str(), H5_INDEX_NAME, H5_ITER_INC, i, buf, sizeof buf,
+                             H5P_DEFAULT);
+    if (n >= 0) names.emplace_back(buf);
+  }
+  return names;
+}
+
+}  // namespace percola::h5

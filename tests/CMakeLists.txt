@@ -1,0 +1,24 @@
+include(GoogleTest)
+
+# One GoogleTest executable per library; each folder mirrors lib/.
+function(percola_test_suite name dir)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/test_*.cpp)
+  if(sources)
+    add_executable(${name} ${sources})
+    target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+    target_compile_definitions(${name} PRIVATE
+      PERCOLA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+      PERCOLA_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
+endfunction()
+
+if(TARGET percola_core)
+  percola_test_suite(percola_engine_tests engine percola_core)
+endif()
+if(TARGET percola_throats)
+  percola_test_suite(percola_throats_tests throats percola_throats percola_io)
+endif()
+if(TARGET percola_fit)
+  percola_test_suite(percola_fit_tests fit percola_fit percola_io)
+endif()
