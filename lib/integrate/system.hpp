@@ -1,0 +1,138 @@
+#pragma once
+// The complete state of a simulation and its time stepping: particles, the two wall
+// planes, the rigid top wall body, contact histories, clock and random-number state.
+// Everything a checkpoint must hold lives here (lib/state/checkpoint.hpp writes it).
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "contact/hertz_mindlin.hpp"
+#include "core/material.hpp"
+#include "core/particles.hpp"
+#include "neighbour/pair_table.hpp"
+
+namespace percola {
+
+// The periodic box and the fixed bottom plane (SPEC section 2).
+struct Box {
+  double Lx = 0, Lz = 0;   // m
+  double y_bottom = 0;     // bottom wall plane (m)
+  double d = 0.005;        // mean bed diameter (m), the unit of the reports
+};
+
+// How the rigid top wall moves in x.
+enum class WallDrive : std::int32_t { Shear = 0, ConstantSpeed = 1, Fixed = 2 };
+
+// The rigid top wall: its plane and its attached particles move as one body, free in y
+// and z (contact forces, weight, applied load), with a prescribed x velocity.
+struct TopWall {
+  double y = 0;                   // plane height (m)
+  double x_offset = 0, z_offset = 0;  // displacement since creation (m)
+  double vx = 0, vy = 0, vz = 0;  // m/s
+  double mass = 0;                // kg
+  double applied_force = 0;       // N, pushing down on the bed (positive)
+  WallDrive drive = WallDrive::Shear;
+  double drive_speed = 0;         // m/s, for ConstantSpeed
+  bool free_y = true, free_z = true;
+  // From the last force evaluation: total force of the bed on the wall (N).
+  double contact_fx = 0, contact_fy = 0, contact_fz = 0;
+};
+
+struct Parameters {
+  double gravity = 9.81;          // m/s^2, acting in -y
+  double dt = 0;                  // s
+  double dt_fraction = 0.2;       // of the Rayleigh time
+  double gamma_dot = 0;           // 1/s
+  double kappa = 0;               // stabilising-force gain (dimensionless)
+  double skin = 0;                // m
+  Integrator integrator = Integrator::Improved;
+  int threads = 1;
+};
+
+// Per-particle history of the contacts with the two planes.
+struct PlaneContacts {
+  std::vector<double> bottom_x, bottom_y, bottom_z, top_x, top_y, top_z;
+  std::vector<std::uint8_t> bottom_touching, top_touching;
+  std::vector<double> top_fx, top_fy, top_fz;  // force of particle on the top plane (N)
+  void resize(std::size_t n);
+};
+
+struct RunStatistics {
+  std::uint64_t neighbour_builds = 0;
+  double max_overlap_ratio = 0;   // largest overlap / smaller radius seen so far
+  double last_max_overlap_ratio = 0;  // in the last force evaluation
+};
+
+class System {
+ public:
+  Particles particles;
+  Box box;
+  TopWall top;
+  Parameters params;
+  MaterialTable material;
+  std::mt19937_64 rng{12345};
+  double time = 0;            // s
+  std::uint64_t step_count = 0;
+  RunStatistics stats;
+
+  // Derives the contact laws and builds the neighbour list; call after setting up the
+  // particles or changing material or walls, then forces are evaluated once if
+  // `evaluate_forces` (not when restoring a checkpoint whose forces are stored).
+  void initialise(bool evaluate_forces = true);
+
+  // One velocity-Verlet step.
+  void step();
+  void run(std::uint64_t n) {
+    for (std::uint64_t k = 0; k < n; ++k) step();
+  }
+
+  // dt = fraction * Rayleigh time of the smallest integrated particle (SPEC section 4).
+  double rayleigh_timestep(double fraction) const;
+  void set_timestep_fraction(double fraction);
+
+  double gap() const { return top.y - box.y_bottom; }  // h(t)
+  // Normal stress P0 that the wall exerts on the bed when at rest: (load + weight)/area.
+  double overburden_pressure() const {
+    return (top.applied_force + top.mass * params.gravity) / (box.Lx * box.Lz);
+  }
+  void set_overburden_pressure(double p0) {
+    top.applied_force = p0 * box.Lx * box.Lz - top.mass * params.gravity;
+  }
+
+  // Contact histories as id-keyed entries (pairs in contact and plane contacts).
+  std::vector<HistoryEntry> contact_histories() const;
+  // Restores the neighbour list exactly as built at the given reference positions and
+  // attaches histories; used by checkpoint reading.
+  void restore_neighbour_state(std::vector<double> xb, std::vector<double> yb,
+                               std::vector<double> zb, const std::vector<HistoryEntry>& h);
+  const std::vector<double>& build_x() const { return build_x_; }
+  const std::vector<double>& build_y() const { return build_y_; }
+  const std::vector<double>& build_z() const { return build_z_; }
+  const PairTable& pairs() const { return pairs_; }
+  const PlaneContacts& planes() const { return planes_; }
+  PlaneContacts& planes_mut() { return planes_; }
+
+  double kinetic_energy(Kind k) const;   // translational + rotational (J)
+  // Total mechanical energy of the integrated particles: kinetic, gravitational
+  // (relative to y = 0) and elastic Hertz energy of every contact (J).
+  double total_energy() const;
+
+  // Forces from the current state (also advances contact histories by one dt).
+  void compute_forces();
+
+ private:
+  void rebuild_neighbours();
+  bool needs_rebuild() const;
+  void wrap_positions();
+  void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
+                  const std::vector<double>& zb);
+  void sync_top_particles();
+
+  std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
+  PairTable pairs_;
+  PlaneContacts planes_;
+  std::vector<double> build_x_, build_y_, build_z_;
+};
+
+}  // namespace percola
