@@ -120,6 +120,8 @@ class System {
 
   // Forces from the current state (also advances contact histories by one dt).
   void compute_forces();
+  // Rebuilds the neighbour list now (normally done when the skin is used up).
+  void rebuild_now() { rebuild_neighbours(); }
 
  private:
   void rebuild_neighbours();
