@@ -20,10 +20,12 @@ find_package(CLI11 REQUIRED)
 
 add_compile_definitions(PERCOLA_VERSION="${PROJECT_VERSION}")
 
+# Before the libraries: CGAL's package file declares BUILD_TESTING OFF if it is unset.
+include(CTest)
+
 add_subdirectory(lib)
 add_subdirectory(stages)
 
-include(CTest)
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
