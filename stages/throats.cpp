@@ -1,0 +1,202 @@
+// percola-throats: the pore throats (constriction diameters) of a bed checkpoint and
+// the passing fraction P_p(R) they imply (SPEC section 7). Read, triangulate, write.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+#include "io/hdf5_file.hpp"
+#include "io/provenance.hpp"
+#include "io/stage.hpp"
+#include "throats/bed.hpp"
+#include "throats/statistics.hpp"
+#include "throats/triangulation.hpp"
+
+namespace {
+
+using namespace percola;
+using namespace percola::throats;
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t");
+  const auto e = s.find_last_not_of(" \t");
+  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+}
+
+double parse_size_ratio(const std::string& text) {
+  char* end = nullptr;
+  const double value = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || !std::isfinite(value) || value <= 0)
+    throw Error("--R: '" + text + "' is not a positive number");
+  return value;
+}
+
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";  // JSON has no infinity (e.g. R_t with no open facet)
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.12g", v);
+  return buf;
+}
+
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+std::string one_line(std::string s) {
+  for (auto& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  return trim(s);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "percola-throats: constriction (pore-throat) diameters of the bed in a percola "
+      "checkpoint, from the Delaunay (or regular) triangulation of the bed-particle "
+      "centres, periodic in x and z, inside the measurement band; and P_p(R), the fraction "
+      "of throats wider than a fine of diameter d / R."};
+  app.set_help_flag("--help", "Print this help and exit");
+  std::string in, out;
+  std::vector<std::string> ratio_text = {"2", "3", "4", "5", "6", "6.5", "7"};
+  bool regular = false;
+  double band_low = 0.2, band_high = 0.8, histogram_top = 0;
+  int bins = 50, threads = 1;
+  app.add_option("--in", in, "Checkpoint to analyse (HDF5; any percola stage output)")->required();
+  app.add_option("--out", out, "Output file (HDF5); written only when complete")->required();
+  app.add_option("--R", ratio_text,
+                 "Size ratios R = d / d_f (dimensionless) at which to report P_p, comma separated")
+      ->delimiter(',')
+      ->capture_default_str();
+  app.add_flag("--regular", regular,
+               "Use the regular triangulation weighted by radius^2 (m^2) instead of plain Delaunay");
+  app.add_option("--band-low", band_low,
+                 "Bottom of the measurement band, as a fraction of the gap h between the wall "
+                 "planes above the bottom plane (dimensionless)")
+      ->capture_default_str();
+  app.add_option("--band-high", band_high,
+                 "Top of the measurement band, fraction of h above the bottom plane (dimensionless)")
+      ->capture_default_str();
+  app.add_option("--bins", bins, "Histogram bins of diameter / d")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--hist-max", histogram_top,
+                 "Top histogram edge in units of d (dimensionless; 0: the largest diameter)")
+      ->capture_default_str();
+  app.add_option("--threads", threads, "Worker threads (accepted; the triangulation is sequential)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    std::cerr << "percola-throats: error: " << one_line(e.what()) << "\n";
+    return e.get_exit_code();
+  }
+
+  return io::run_stage("throats", [&]() -> int {
+    // The R list, with each R's text kept as given: it names the JSON keys and attributes.
+    std::vector<std::string> ratio_keys;
+    std::vector<double> ratios;
+    for (const auto& t : ratio_text) {
+      const std::string key = trim(t);
+      if (key.empty()) continue;
+      if (std::find(ratio_keys.begin(), ratio_keys.end(), key) != ratio_keys.end())
+        throw Error("--R: " + key + " given twice");
+      ratio_keys.push_back(key);
+      ratios.push_back(parse_size_ratio(key));
+    }
+    if (ratios.empty()) throw Error("--R: no size ratio given");
+    if (!(band_low >= 0 && band_low < band_high && band_high <= 1))
+      throw Error("--band-low, --band-high: need 0 <= low < high <= 1 (fractions of h)");
+
+    const Bed bed = read_bed(in);
+    ThroatOptions options;
+    options.triangulation = regular ? TriangulationKind::regular : TriangulationKind::delaunay;
+    options.band_low = band_low;
+    options.band_high = band_high;
+    std::cerr << "percola-throats: " << in << ": " << bed.size() << " particles, d = " << bed.d
+              << " m; " << to_string(options.triangulation) << " triangulation, band "
+              << band_low << " h .. " << band_high << " h\n";
+
+    const FacetCensus census = band_facets(bed, options);
+    std::cerr << "percola-throats: " << census.facets.size() << " facets in the band from "
+              << census.n_bed << " bed and " << census.n_wall << " wall particles ("
+              << census.n_vertices << " vertices with images); left out: "
+              << census.n_rejected_wall << " next to walls, " << census.n_rejected_hull
+              << " on the hull\n";
+
+    std::vector<double> diameter, diameter_over_d, centroid;
+    std::vector<std::uint64_t> facet_ids;
+    for (const auto& f : census.facets) {
+      diameter.push_back(f.diameter);
+      diameter_over_d.push_back(f.diameter / bed.d);
+      centroid.insert(centroid.end(), f.centroid.begin(), f.centroid.end());
+      for (auto p : f.particle) facet_ids.push_back(bed.id.empty() ? p : bed.id[p]);
+    }
+    const ThroatStatistics stats = throat_statistics(diameter, bed.d, ratios, bins, histogram_top);
+
+    auto file = h5::File::create(out);
+    io::write_provenance(file, "throats", io::resolved_config(app));
+    // One row per counted facet, ordered by the facets' particle indices.
+    file.write("/constrictions/diameter", diameter, "m");
+    file.write("/constrictions/diameter_over_d", diameter_over_d, "1");
+    file.write("/constrictions/particle_id", facet_ids, "1", {census.facets.size(), 3});
+    file.write("/constrictions/centroid", centroid, "m", {census.facets.size(), 3});
+    file.write("/histogram/edges_over_d", stats.histogram_edges_over_d, "1");
+    file.write("/histogram/counts", stats.histogram_counts, "1");
+    file.write("/P_p/R", stats.R, "1");
+    file.write("/P_p/value", stats.P_p, "1");
+
+    const std::string kind = to_string(options.triangulation);
+    file.set_attr("/summary", "n_facets", static_cast<std::int64_t>(stats.n_facets()));
+    file.set_attr("/summary", "d", bed.d);
+    file.set_attr("/summary", "R_at_P_p_0.5", stats.R_at_P_p_50);
+    file.set_attr("/summary", "R_at_P_p_0.9", stats.R_at_P_p_90);
+    file.set_attr("/summary", "R_at_P_p_0.99", stats.R_at_P_p_99);
+    file.set_attr("/summary", "R_t", stats.R_t);
+    file.set_attr("/summary", "triangulation", kind);
+    file.set_attr("/summary", "source", in);
+    file.set_attr("/summary", "band_low", band_low);
+    file.set_attr("/summary", "band_high", band_high);
+    for (std::size_t i = 0; i < ratios.size(); ++i)
+      file.set_attr("/summary", "P_p_" + ratio_keys[i], stats.P_p[i]);
+    file.commit();
+
+    std::ostringstream json;
+    json << "{\"n_facets\": " << stats.n_facets() << ", \"d\": " << json_number(bed.d)
+         << ", \"R_at_P_p_0.5\": " << json_number(stats.R_at_P_p_50)
+         << ", \"R_at_P_p_0.9\": " << json_number(stats.R_at_P_p_90)
+         << ", \"R_at_P_p_0.99\": " << json_number(stats.R_at_P_p_99)
+         << ", \"R_t\": " << json_number(stats.R_t) << ", \"triangulation\": " << json_string(kind)
+         << ", \"source\": " << json_string(in) << ", \"band_low\": " << json_number(band_low)
+         << ", \"band_high\": " << json_number(band_high) << ", \"P_p\": {";
+    for (std::size_t i = 0; i < ratios.size(); ++i)
+      json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(stats.P_p[i]);
+    json << "}}";
+    std::cout << json.str() << std::endl;
+    return 0;
+  });
+}
