@@ -22,3 +22,11 @@ endif()
 if(TARGET percola_fit)
   percola_test_suite(percola_fit_tests fit percola_fit percola_io)
 endif()
+
+# Suites that run stage executables end to end build them first.
+if(TARGET percola_engine_tests AND TARGET percola-prepare)
+  add_dependencies(percola_engine_tests percola-prepare)
+endif()
+if(TARGET percola_fit_tests AND TARGET percola-fit)
+  add_dependencies(percola_fit_tests percola-fit)
+endif()
