@@ -24,8 +24,8 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   app.add_option("--steps", steps, "timed steps")->capture_default_str();
   app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
-  app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s) of the default scene")->capture_default_str();
-  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless) of the default scene")->capture_default_str();
+  app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); with --in, replaces the checkpoint's and drives the top wall")->capture_default_str();
+  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless); with --in, replaces the checkpoint's")->capture_default_str();
   app.add_option("--settle-steps", settle_steps,
                  "untimed steps that let the default scene's loose lattice settle first")->capture_default_str();
   app.add_option("--seed", seed, "random seed of the default scene")->capture_default_str();
@@ -56,7 +56,12 @@ int main(int argc, char** argv) {
       }
     } else {
       s = read_checkpoint(in);
-      if (gamma_dot != 5.0) s.params.gamma_dot = gamma_dot;
+      // A checkpoint keeps its own drive unless a shear rate is asked for.
+      if (app.count("--gamma-dot")) {
+        s.params.gamma_dot = gamma_dot;
+        s.top.drive = WallDrive::Shear;
+      }
+      if (app.count("--kappa")) s.params.kappa = kappa;
     }
     s.params.threads = threads;
     s.params.integrator = parse_integrator(integrator);
