@@ -14,6 +14,7 @@
 #include "core/error.hpp"
 #include "io/hdf5_file.hpp"
 #include "io/provenance.hpp"
+#include "io/json.hpp"
 #include "io/stage.hpp"
 #include "throats/bed.hpp"
 #include "throats/statistics.hpp"
@@ -38,29 +39,9 @@ double parse_size_ratio(const std::string& text) {
   return value;
 }
 
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";  // JSON has no infinity (e.g. R_t with no open facet)
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.12g", v);
-  return buf;
-}
-
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
+// JSON has no infinity (e.g. R_t with no open facet): null.
+std::string json_number(double v) { return io::json_number(v, 12); }
+using io::json_string;
 
 std::string one_line(std::string s) {
   for (auto& c : s)

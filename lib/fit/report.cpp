@@ -1,5 +1,7 @@
 #include "fit/report.hpp"
 
+#include "io/json.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -199,25 +201,10 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
 
 // ---- JSON ---------------------------------------------------------------------------------
 
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
+using io::json_string;
 
 // JSON has no NaN: a non-finite number is written as null.
-std::string json_number(double v) { return std::isfinite(v) ? fmt(v, 10) : "null"; }
+std::string json_number(double v) { return io::json_number(v, 10); }
 
 std::string json_parameter(const FitParameter& p) {
   return "{\"value\":" + json_number(p.value) + ",\"stderr\":" + json_number(p.standard_error) +

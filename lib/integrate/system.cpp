@@ -367,22 +367,27 @@ void System::step() {
   const std::size_t n = p.size();
   const double dt = params.dt, half = 0.5 * dt;
 
+  // Half kick of the integrated particles and the top wall (free in y and z), then
+  // (first half only) the drift.
+  auto half_kick = [&](bool drift) {
 #pragma omp parallel for num_threads(params.threads) schedule(static)
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!is_integrated(p.kind_of(k))) continue;
-    const double im = half / p.mass[k];
-    const double ii = half / p.inertia(k);
-    p.vx[k] += p.fx[k] * im, p.vy[k] += p.fy[k] * im, p.vz[k] += p.fz[k] * im;
-    p.wx[k] += p.tx[k] * ii, p.wy[k] += p.ty[k] * ii, p.wz[k] += p.tz[k] * ii;
-    p.x[k] += p.vx[k] * dt, p.y[k] += p.vy[k] * dt, p.z[k] += p.vz[k] * dt;
-  }
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!is_integrated(p.kind_of(k))) continue;
+      const double im = half / p.mass[k];
+      const double ii = half / p.inertia(k);
+      p.vx[k] += p.fx[k] * im, p.vy[k] += p.fy[k] * im, p.vz[k] += p.fz[k] * im;
+      p.wx[k] += p.tx[k] * ii, p.wy[k] += p.ty[k] * ii, p.wz[k] += p.tz[k] * ii;
+      if (drift) p.x[k] += p.vx[k] * dt, p.y[k] += p.vy[k] * dt, p.z[k] += p.vz[k] * dt;
+    }
+    if (top.mass > 0) {
+      const double g = params.gravity;
+      if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
+      if (top.free_z) top.vz += top.contact_fz / top.mass * half;
+    }
+  };
+  half_kick(true);
 
-  // Top wall: free in y and z, prescribed in x.
-  const double g = params.gravity;
-  if (top.mass > 0) {
-    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
-    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
-  }
+  // The top wall's x velocity is prescribed.
   switch (top.drive) {
     case WallDrive::Shear: top.vx = params.gamma_dot * gap(); break;
     case WallDrive::ConstantSpeed: top.vx = top.drive_speed; break;
@@ -399,19 +404,7 @@ void System::step() {
 
   if (needs_rebuild()) rebuild_neighbours();
   compute_forces();
-
-#pragma omp parallel for num_threads(params.threads) schedule(static)
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!is_integrated(p.kind_of(k))) continue;
-    const double im = half / p.mass[k];
-    const double ii = half / p.inertia(k);
-    p.vx[k] += p.fx[k] * im, p.vy[k] += p.fy[k] * im, p.vz[k] += p.fz[k] * im;
-    p.wx[k] += p.tx[k] * ii, p.wy[k] += p.ty[k] * ii, p.wz[k] += p.tz[k] * ii;
-  }
-  if (top.mass > 0) {
-    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
-    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
-  }
+  half_kick(false);
   sync_top_particles();
   time += dt;
   ++step_count;

@@ -8,13 +8,36 @@
 
 namespace percola::io {
 
+// A JSON string literal, control characters escaped.
+inline std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+// A JSON number with `digits` significant digits; JSON has no NaN or infinity: null.
+inline std::string json_number(double v, int digits = 17) {
+  if (!std::isfinite(v)) return "null";
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
 class JsonLine {
  public:
   JsonLine& add(const std::string& key, double v) {
-    if (!std::isfinite(v)) return raw(key, "null");
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g", v);
-    return raw(key, buf);
+    return raw(key, json_number(v));
   }
   JsonLine& add(const std::string& key, std::int64_t v) { return raw(key, std::to_string(v)); }
   JsonLine& add(const std::string& key, std::uint64_t v) { return raw(key, std::to_string(v)); }
@@ -24,16 +47,7 @@ class JsonLine {
   JsonLine& add(const std::string& key, const char* v) { return add(key, std::string(v)); }
   std::string str() const { return "{" + body_ + "}"; }
 
-  static std::string quote(const std::string& s) {
-    std::string out = "\"";
-    for (char c : s) {
-      if (c == '"' || c == '\\') out += '\\', out += c;
-      else if (c == '\n') out += "\\n";
-      else if (static_cast<unsigned char>(c) < 0x20) out += ' ';
-      else out += c;
-    }
-    return out + "\"";
-  }
+  static std::string quote(const std::string& s) { return json_string(s); }
 
  private:
   JsonLine& raw(const std::string& key, const std::string& value) {
