@@ -10,7 +10,8 @@ target_link_libraries(percola_io PUBLIC ${HDF5_C_LIBRARIES} CLI11::CLI11)
 target_compile_options(percola_io PRIVATE -Wall -Wextra)
 
 file(GLOB percola_core_sources CONFIGURE_DEPENDS
-  core/*.cpp contact/*.cpp neighbour/*.cpp integrate/*.cpp scene/*.cpp state/*.cpp analysis/*.cpp)
+  core/*.cpp contact/*.cpp neighbour/*.cpp integrate/*.cpp scene/*.cpp state/*.cpp analysis/*.cpp
+  equilibrate/*.cpp percolation/*.cpp)
 if(percola_core_sources)
   add_library(percola_core STATIC ${percola_core_sources})
   target_link_libraries(percola_core PUBLIC percola_io OpenMP::OpenMP_CXX Eigen3::Eigen)

@@ -194,6 +194,26 @@ void System::restore_neighbour_state(std::vector<double> xb, std::vector<double>
   attach_histories(particles, pairs_, canonical(std::move(pair_h)));
 }
 
+void System::teleport(std::size_t k, double x, double y, double z, double vx, double vy, double vz) {
+  auto& p = particles;
+  p.x[k] = x, p.y[k] = y, p.z[k] = z;
+  p.vx[k] = vx, p.vy[k] = vy, p.vz[k] = vz;
+  p.wx[k] = p.wy[k] = p.wz[k] = 0;
+  p.fx[k] = p.fy[k] = p.fz[k] = 0;
+  p.tx[k] = p.ty[k] = p.tz[k] = 0;
+  for (std::size_t q = 0; q < pairs_.size(); ++q)
+    if (pairs_.i[q] == k || pairs_.j[q] == k) {
+      pairs_.touching[q] = 0;
+      pairs_.xi_x[q] = pairs_.xi_y[q] = pairs_.xi_z[q] = 0;
+    }
+  if (k < planes_.bottom_touching.size()) {
+    planes_.bottom_touching[k] = planes_.top_touching[k] = 0;
+    planes_.bottom_x[k] = planes_.bottom_y[k] = planes_.bottom_z[k] = 0;
+    planes_.top_x[k] = planes_.top_y[k] = planes_.top_z[k] = 0;
+  }
+  rebuild_neighbours();
+}
+
 bool System::needs_rebuild() const {
   const auto& p = particles;
   const std::size_t n = p.size();

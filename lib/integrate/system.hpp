@@ -122,6 +122,10 @@ class System {
   void compute_forces();
   // Rebuilds the neighbour list now (normally done when the skin is used up).
   void rebuild_now() { rebuild_neighbours(); }
+  // Moves particle k to a new place with a new velocity (re-insertion of a fine): its
+  // contact histories are cleared and the neighbour list is rebuilt. Forces on it are
+  // re-evaluated at the next step.
+  void teleport(std::size_t k, double x, double y, double z, double vx, double vy, double vz);
 
  private:
   void rebuild_neighbours();
