@@ -19,7 +19,7 @@ bool settle(System& s, const SettleOptions& o, SettleState& state,
   while (s.time < o.max_time) {
     s.step();
     if (s.step_count % check_steps != 0) continue;
-    state.kinetic_ratio = bed_kinetic_energy_per_particle(s) / unit;
+    state.kinetic_ratio = bed_trimmed_kinetic_energy(s, 0.01) / unit;
     state.load_ratio = load > 0 ? s.top.contact_fy / load : 1.0;
     const bool quiet = state.kinetic_ratio < o.kinetic_threshold && state.load_ratio > 0.9;
     state.consecutive = quiet ? state.consecutive + 1 : 0;

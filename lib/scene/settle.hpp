@@ -9,7 +9,8 @@ namespace percola {
 
 struct SettleOptions {
   // Settled when the mean kinetic energy per bed particle, in units of m g d (m the mean
-  // bed-particle mass), is below this (1e-6: a typical speed of 1.4e-3 sqrt(g d), about
+  // bed-particle mass), leaving out the most energetic 1 % (rattlers: with no rolling
+  // resistance a loose sphere can roll on a plane for ever), is below this (1e-6: a typical speed of 1.4e-3 sqrt(g d), about
   // 0.3 mm/s at d = 5 mm), the top wall carries at least 90 % of its weight plus load, and
   // both hold at `sustained_checks` consecutive checks.
   double kinetic_threshold = 1e-6;

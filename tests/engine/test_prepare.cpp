@@ -98,6 +98,16 @@ TEST(Prepare, KilledRunResumesToTheSameBed) {
   fs::remove(split);
 }
 
+// With seed 3 one loose sphere keeps rolling on a plane (no rolling resistance in the
+// model): the settling criterion leaves out the most energetic 1 % and still settles.
+TEST(Prepare, ARollingRattlerDoesNotBlockSettling) {
+  const auto out = tmp("rattler.h5");
+  ASSERT_EQ(run(kSmallBox + " --seed 3 --out " + out), 0);
+  const auto f = h5::File::open(out);
+  EXPECT_LT(f.attr_double("/summary", "settle_time"), 3.0);
+  fs::remove(out);
+}
+
 TEST(Prepare, FromLiggghtsDump) {
   const auto out = tmp("dump.h5");
   ASSERT_EQ(run("--quiet --youngs-modulus 5e6 --poisson 0.4 --from-liggghts-dump " +
