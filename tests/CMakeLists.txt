@@ -42,3 +42,13 @@ endif()
 if(TARGET percola_fit_tests AND TARGET percola-fit)
   add_dependencies(percola_fit_tests percola-fit)
 endif()
+
+# Python tests of the figure and report scripts (Debian's python3 with matplotlib and h5py).
+file(GLOB percola_python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_*.py)
+foreach(test_file ${percola_python_tests})
+  get_filename_component(test_name ${test_file} NAME_WE)
+  add_test(NAME scripts.${test_name} COMMAND /usr/bin/python3 ${test_file}
+           WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(scripts.${test_name} PROPERTIES TIMEOUT 300
+                       ENVIRONMENT "PERCOLA_BIN_DIR=${CMAKE_BINARY_DIR}/bin;MPLBACKEND=Agg")
+endforeach()
