@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   app.add_option("--lz", c.lz, "periodic length in z (spanwise), in d")->capture_default_str();
   app.add_option("--height", c.height, "bed height, in d (sets the number of bed particles)")->capture_default_str();
   app.add_option("--d", c.d, "mean bed diameter (m)")->capture_default_str();
+  app.add_option("--gravity", c.gravity, "gravitational acceleration (m/s^2), acting in -y")->capture_default_str();
   app.add_option("--polydispersity", c.polydispersity, "diameters uniform on [d(1-p/2), d(1+p/2)]")->capture_default_str();
   app.add_option("--youngs-modulus", youngs, "Young's modulus of every kind (Pa)")->capture_default_str();
   app.add_option("--poisson", poisson, "Poisson's ratio of every kind")->capture_default_str();
@@ -84,7 +85,7 @@ int main(int argc, char** argv) {
       s.params.threads = c.threads;
       s.params.integrator = c.integrator;
       s.params.skin = c.skin * s.box.d;
-      s.params.gravity = 9.81;
+      s.params.gravity = c.gravity;
       s.top.drive = WallDrive::Fixed;
       if (c.overburden_pressure > 0) s.set_overburden_pressure(c.overburden_pressure);
       s.set_timestep_fraction(c.dt_fraction);

@@ -13,6 +13,7 @@ void validate(const SceneConfig& c) {
     if (!(v > 0) || !std::isfinite(v)) throw Error(std::string(name) + " must be positive and finite");
   };
   positive(c.d, "--d");
+  positive(c.gravity, "--gravity");
   positive(c.lx, "--lx");
   positive(c.lz, "--lz");
   positive(c.height, "--height");
@@ -117,7 +118,7 @@ System build_scene(const SceneConfig& c) {
   s.top.y = y_top;
   s.top.mass = c.top_wall_mass > 0 ? c.top_wall_mass : wall_mass;
   s.top.drive = WallDrive::Shear;
-  s.params.gravity = 9.81;
+  s.params.gravity = c.gravity;
   if (c.overburden_pressure > 0) s.set_overburden_pressure(c.overburden_pressure);
   s.set_timestep_fraction(c.dt_fraction);
   s.initialise();

@@ -12,6 +12,7 @@ namespace percola {
 
 struct SceneConfig {
   double d = 0.005;              // mean bed diameter (m)
+  double gravity = 9.81;         // m/s^2, acting in -y
   double polydispersity = 0.1;   // diameters uniform on [d (1 - p/2), d (1 + p/2)]
   double lx = 20, lz = 10;       // periodic lengths in d
   double height = 20;            // bed height in d (sets the number of bed particles)
