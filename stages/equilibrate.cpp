@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "analysis/invariants.hpp"
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
 #include "equilibrate/equilibrate.hpp"
@@ -23,7 +24,7 @@ int main(int argc, char** argv) {
                "volume fraction phi in a target range, in a verified steady state"};
   EquilibrateOptions o;
   std::string in, out, integrator;
-  double dt_fraction = 0, checkpoint_every = 0;
+  double dt_fraction = 0, checkpoint_every = 0, overlap_bound = 0;
   int threads = 1;
   bool resume = false, quiet = false;
   app.add_option("--in", in, "bed checkpoint (prepare or equilibrate output)")->required();
@@ -44,6 +45,8 @@ int main(int argc, char** argv) {
   app.add_option("--integrator", integrator, "improved|classic (default: the input's)")->check(CLI::IsMember({"improved", "classic"}));
   app.add_option("--checkpoint-every", checkpoint_every, "write OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str();
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists");
+  app.add_option("--overlap-bound", overlap_bound, "stop if an overlap exceeds this fraction of the smaller radius; 0: "
+                 "10x the static Hertz overlap under the largest P0 reached, at least 0.1")->capture_default_str();
   app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_flag("--quiet", quiet, "no progress on stderr");
   app.set_config("--config");
@@ -82,6 +85,18 @@ int main(int argc, char** argv) {
     io::Progress progress("percola-equilibrate", std::uint64_t(typical_strain / (o.gamma_dot * s.params.dt)), 5.0, !quiet);
     double next_checkpoint = checkpoint_every > 0 ? s.time + checkpoint_every : INFINITY;
     const char* phase_names[] = {"spin-up", "settle", "search", "verify", "done"};
+    // The bound follows the load: it is re-derived whenever the search changes P0.
+    InvariantGuard guard(s, {overlap_bound, false, 0, 50});
+    double guard_p0 = s.overburden_pressure();
+    auto watch = [&](const System& sys) {
+      if (sys.overburden_pressure() > guard_p0) guard = InvariantGuard(sys, {overlap_bound, false, 0, 50}), guard_p0 = sys.overburden_pressure();
+      try {
+        guard.check(sys);
+      } catch (const InvariantViolation& e) {
+        const auto diag = write_diagnostic(out, sys, "equilibrate", config);
+        throw Error(std::string(e.what()) + "; state written to " + diag);
+      }
+    };
     const auto r = run_equilibration(s, o, st, [&](const System& sys, const EquilibrateState& state) {
       char extra[160];
       std::snprintf(extra, sizeof extra, "strain %.2f  %s  P0 %.4g Pa  phi %.4f", state.strain,
@@ -95,7 +110,7 @@ int main(int argc, char** argv) {
         f.commit();
         next_checkpoint = sys.time + checkpoint_every;
       }
-    });
+    }, watch);
     if (!quiet) std::fprintf(stderr, "percola-equilibrate: %s\n", r.message.c_str());
 
     // Averages over the verification period.
@@ -119,7 +134,7 @@ int main(int argc, char** argv) {
     j.add("stage", "equilibrate").add("gamma_dot", o.gamma_dot).add("gamma_dot_star", gd_star)
         .add("P0", r.P0).add("phi", r.phi).add("phi_stderr", r.phi_stderr).add("phi_controlled", r.controlled)
         .add("converged", r.converged).add("h", h).add("inertial_number", inertial).add("P0_over_Y", r.P0 / youngs)
-        .add("max_overlap_ratio", s.stats.max_overlap_ratio).add("profile_linearity_error", linearity)
+        .add("max_overlap_ratio", s.stats.max_overlap_ratio).add("overlap_bound", guard.overlap_bound()).add("profile_linearity_error", linearity)
         .add("kappa", o.kappa).add("stabilising_force_ratio", force_ratio).add("v_rms_bed", v_rms_bed)
         .add("v_rms_bed_star", v_rms_bed / std::sqrt(s.params.gravity * s.box.d)).add("strain", st.strain)
         .add("dt", s.params.dt).add("dt_fraction", s.params.dt_fraction).add("wall_seconds", wall)
@@ -152,6 +167,7 @@ int main(int argc, char** argv) {
     f.set_attr(g, "inertial_number", inertial);
     f.set_attr(g, "P0_over_Y", r.P0 / youngs);
     f.set_attr(g, "max_overlap_ratio", s.stats.max_overlap_ratio);
+    f.set_attr(g, "overlap_bound", guard.overlap_bound());
     f.set_attr(g, "profile_linearity_error", linearity);
     f.set_attr(g, "kappa", o.kappa);
     f.set_attr(g, "stabilising_force_ratio", force_ratio);

@@ -136,6 +136,8 @@ int main(int argc, char** argv) {
     const auto files = expand_inputs(in_patterns);
     std::cerr << "percola-fit: reading " << files.size() << " file(s)\n";
     const auto inputs = percola::fit::read_fit_inputs(files);
+    for (const auto& f : inputs.runs_without_passes)
+      std::cerr << "percola-fit: note: " << f << " has no fine passes (vp* undefined); left out of the fits\n";
     std::cerr << "percola-fit: " << inputs.shear_points.size() << " shear point(s), "
               << inputs.throats_tables.size() << " throats table(s); fitting\n";
     const auto study = percola::fit::fit_study(inputs, settings);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "analysis/invariants.hpp"
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
 #include "io/json.hpp"
@@ -25,7 +26,7 @@ int main(int argc, char** argv) {
   SettleOptions so;
   std::string out, dump, type_kinds = "1=bed,2=bottom_wall,3=top_wall,4=fine", integrator = "improved";
   double youngs = 5e7, poisson = 0.3, restitution = 0.8, friction = 0.5, density = 2500;
-  double checkpoint_every = 0;
+  double checkpoint_every = 0, overlap_bound = 0;
   bool resume = false, quiet = false;
   app.add_option("--out", out, "output checkpoint (.h5)")->required();
   app.add_option("--lx", c.lx, "periodic length in x (streamwise), in d")->capture_default_str();
@@ -52,6 +53,8 @@ int main(int argc, char** argv) {
   app.add_option("--type-kinds", type_kinds, "LIGGGHTS atom type to kind, for --from-liggghts-dump")->capture_default_str();
   app.add_option("--checkpoint-every", checkpoint_every, "write a checkpoint OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str();
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists");
+  app.add_option("--overlap-bound", overlap_bound, "stop if an overlap exceeds this fraction of the smaller radius; 0: "
+                 "10x the static Hertz overlap under the scene's load, at least 0.1")->capture_default_str();
   app.add_option("--threads", c.threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_flag("--quiet", quiet, "no progress on stderr");
   app.set_config("--config");
@@ -98,6 +101,16 @@ int main(int argc, char** argv) {
 
     io::Progress progress("percola-prepare", std::uint64_t(so.max_time / s.params.dt), 5.0, !quiet);
     double next_checkpoint = checkpoint_every > 0 ? s.time + checkpoint_every : INFINITY;
+    // Settling is undriven: the total energy (bed, top wall, its load) may only fall.
+    InvariantGuard guard(s, {overlap_bound, true, 1e-4, 50});
+    auto watch = [&](const System& sys) {
+      try {
+        guard.check(sys);
+      } catch (const InvariantViolation& e) {
+        const auto diag = write_diagnostic(out, sys, "prepare", config);
+        throw Error(std::string(e.what()) + "; state written to " + diag);
+      }
+    };
     const bool ok = settle(s, so, state, [&](const System& sys, const SettleState& st) {
       char extra[128];
       std::snprintf(extra, sizeof extra, "t=%.3fs KE/(mgd)=%.2e load=%.2f", sys.time, st.kinetic_ratio, st.load_ratio);
@@ -110,7 +123,7 @@ int main(int argc, char** argv) {
         f.commit();
         next_checkpoint = sys.time + checkpoint_every;
       }
-    });
+    }, watch);
     if (!ok)
       throw Error("the bed did not settle within --max-time " + std::to_string(so.max_time) +
                   " s (kinetic energy " + std::to_string(state.kinetic_ratio) + " m g d per particle, load ratio " +
@@ -124,7 +137,7 @@ int main(int argc, char** argv) {
         .add("n_particles", std::uint64_t(s.particles.size())).add("h", s.gap()).add("h_over_d", s.gap() / s.box.d)
         .add("phi", phi).add("P0", s.overburden_pressure()).add("settle_time", s.time)
         .add("kinetic_ratio", state.kinetic_ratio).add("max_overlap_ratio", s.stats.max_overlap_ratio)
-        .add("dt", s.params.dt).add("dt_fraction", s.params.dt_fraction);
+        .add("overlap_bound", guard.overlap_bound()).add("dt", s.params.dt).add("dt_fraction", s.params.dt_fraction);
     auto f = h5::File::create(out);
     io::write_provenance(f, "prepare", config);
     write_state(f, s);
@@ -135,6 +148,7 @@ int main(int argc, char** argv) {
     f.set_attr("/summary", "settle_time", s.time);
     f.set_attr("/summary", "kinetic_ratio", state.kinetic_ratio);
     f.set_attr("/summary", "max_overlap_ratio", s.stats.max_overlap_ratio);
+    f.set_attr("/summary", "overlap_bound", guard.overlap_bound());
     f.set_attr("/summary", "dt", s.params.dt);
     f.set_attr("/summary", "dt_fraction", s.params.dt_fraction);
     f.set_attr("/summary", "units", "h m, P0 Pa, settle_time s, dt s, kinetic_ratio in m g d");

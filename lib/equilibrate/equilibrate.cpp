@@ -69,7 +69,8 @@ void reset_verification(EquilibrateState& st) {
 }  // namespace
 
 EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st,
-                                    const std::function<void(const System&, const EquilibrateState&)>& on_window) {
+                                    const std::function<void(const System&, const EquilibrateState&)>& on_window,
+                                    const std::function<void(const System&)>& after_step) {
   const double floor = o.P0_floor > 0 ? o.P0_floor : default_P0_floor(s);
   const double target = 0.5 * (o.phi_min + o.phi_max);
   const auto sample_steps = std::max<std::int64_t>(1, std::llround(o.sample_strain / (o.gamma_dot * s.params.dt)));
@@ -81,6 +82,7 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
 
   while (st.phase != EquilibratePhase::Done) {
     s.step();
+    if (after_step) after_step(s);
     st.strain += o.gamma_dot * s.params.dt;
     if (++st.steps_since_sample >= sample_steps) {
       st.steps_since_sample = 0;

@@ -88,7 +88,9 @@ void write_equilibrate_state(h5::File& f, const EquilibrateState& st);
 EquilibrateState read_equilibrate_state(const h5::File& f);
 
 // Runs until done; `on_window` is called after every window (progress, checkpoints).
+// `after_step` runs after every step (the invariant checks).
 EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st,
-                                    const std::function<void(const System&, const EquilibrateState&)>& on_window = {});
+                                    const std::function<void(const System&, const EquilibrateState&)>& on_window = {},
+                                    const std::function<void(const System&)>& after_step = {});
 
 }  // namespace percola

@@ -136,7 +136,10 @@ FitInputs read_fit_inputs(const std::vector<std::string>& paths) {
   for (const auto& path : paths) {
     const auto file = h5::File::open(path);
     const std::string stage = file_stage(file);
-    if (stage == "shear")
+    if (stage == "shear" && file.exists("/summary") && file.has_attr("/summary", "n_passes") &&
+        file.attr_int("/summary", "n_passes") == 0)
+      inputs.runs_without_passes.push_back(path);
+    else if (stage == "shear")
       inputs.shear_points.push_back(shear_point_from(file));
     else if (stage == "throats")
       inputs.throats_tables.push_back(passing_probability_from(file));

@@ -55,6 +55,9 @@ struct FitInputs {
   std::vector<ShearPoint> shear_points;
   std::vector<PassingProbabilityTable> throats_tables;
   std::vector<std::string> files;  // all files read, in the order given
+  // Shear runs left out because no fine passed through the band (vp* undefined: a static
+  // bed below the free-sifting threshold); reported, not fitted.
+  std::vector<std::string> runs_without_passes;
 };
 
 // Reads every file (any other stage is an Error naming the file and its stage).

@@ -8,7 +8,8 @@
 namespace percola {
 
 bool settle(System& s, const SettleOptions& o, SettleState& state,
-            const std::function<void(const System&, const SettleState&)>& on_check) {
+            const std::function<void(const System&, const SettleState&)>& on_check,
+            const std::function<void(const System&)>& after_step) {
   const auto check_steps = std::max<std::uint64_t>(1, std::uint64_t(std::llround(o.check_interval / s.params.dt)));
   double mass = 0;
   std::size_t n = 0;
@@ -18,6 +19,7 @@ bool settle(System& s, const SettleOptions& o, SettleState& state,
   const double load = s.top.mass * s.params.gravity + s.top.applied_force;
   while (s.time < o.max_time) {
     s.step();
+    if (after_step) after_step(s);
     if (s.step_count % check_steps != 0) continue;
     state.kinetic_ratio = bed_trimmed_kinetic_energy(s, 0.01) / unit;
     state.load_ratio = load > 0 ? s.top.contact_fy / load : 1.0;

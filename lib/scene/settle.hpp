@@ -28,7 +28,9 @@ struct SettleState {
 
 // Steps until settled or max_time; `on_check` is called after each check (progress,
 // checkpoints). Returns true when settled.
+// `after_step` runs after every step (the invariant checks).
 bool settle(System& s, const SettleOptions& o, SettleState& state,
-            const std::function<void(const System&, const SettleState&)>& on_check = {});
+            const std::function<void(const System&, const SettleState&)>& on_check = {},
+            const std::function<void(const System&)>& after_step = {});
 
 }  // namespace percola

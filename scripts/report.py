@@ -1,0 +1,720 @@
+"""The study report (report.md): parameters, runs, beds, pore throats, fitted parameters and
+the comparison with the published numbers (SPEC section 9).
+
+Used by scripts/figures.py, which writes the figures and then this report; everything
+here reads the Study that scripts/percola_h5.py loaded from the HDF5 files.
+
+The comparison rule: a published number agrees when |this study - published| <= 2 sigma,
+sigma^2 = sigma_study^2 + sigma_published^2. sigma_study is the larger of the unscaled and
+the chi2-scaled standard error of a fitted parameter (the binomial error of a facet
+fraction, the standard error of a mean); the published numbers carry no error bars, so
+sigma_published is half a unit of their last quoted digit (0.17 -> 0.005) and 0 for the
+exact laws (exponents a = b = 1).
+"""
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from percola_h5 import NAN, as_float, is_finite, number, same_value
+
+AGREES, DISAGREES = "agrees", "disagrees"
+
+
+# ---- numbers -------------------------------------------------------------------------------
+
+
+def fmt(v, digits=4):
+    if v is None or not is_finite(float(v)):
+        return "—"
+    return "%.*g" % (digits, v)
+
+
+def fmt_pm(v, err, digits=2):
+    """value ± error, the value rounded to the error's last significant digit."""
+    if v is None or not is_finite(v):
+        return "—"
+    if err is None or not is_finite(err) or err <= 0:
+        return fmt(v) + (" ± 0" if err == 0 else "")
+    decimals = max(0, digits - 1 - int(math.floor(math.log10(err))))
+    if decimals > 8 or abs(v) >= 1e5 or (v != 0 and abs(v) < 1e-4):
+        return "%.3g ± %.2g" % (v, err)
+    return "%.*f ± %.*f" % (decimals, v, decimals, err)
+
+
+def study_error(param):
+    """The error quoted for a fitted (value, stderr, stderr_scaled): the larger of the two."""
+    _, err, scaled = param
+    errs = [e for e in (err, scaled) if is_finite(e)]
+    return max(errs) if errs else NAN
+
+
+def published_error(text):
+    """Half a unit of the last quoted digit of a published number written as text."""
+    if "." not in text:
+        return 0.5
+    return 0.5 * 10.0 ** (-len(text.split(".")[1]))
+
+
+# ---- a joint power law in log space (vrms* = D_R gd*^s, which percola-fit does not fit) ----
+
+
+@dataclass
+class PowerLaw:
+    fitted: bool
+    reason: str = ""
+    exponent: float = NAN
+    exponent_stderr: float = NAN
+    exponent_stderr_scaled: float = NAN
+    prefactors: dict = None  # group label -> (value, stderr)
+    chi2_red: float = NAN
+    n_points: int = 0
+    x_min: float = 0.4
+
+
+def fit_joint_power_law(groups, x_of, y_of, err_of, x_min, min_per_group=2):
+    """y = D_k x^s with one exponent s for all groups, weighted least squares in ln y
+    (sigma_ln y = err / y); errors from the unscaled covariance, and scaled by sqrt(chi2_red)."""
+    rows, labels = [], []
+    for g in groups:
+        pts = []
+        for r in g.sheared:
+            x, y, e = x_of(r), y_of(r), err_of(r)
+            if is_finite(x) and is_finite(y) and is_finite(e) and x >= x_min and y > 0 and e > 0:
+                pts.append((math.log(x), math.log(y), e / y))
+        if len(pts) >= min_per_group:
+            labels.append(g.label)
+            rows.append(pts)
+    n = sum(len(p) for p in rows)
+    k = len(rows)
+    if k == 0:
+        return PowerLaw(False, f"no group has {min_per_group} points at gd* >= {number(x_min)}", x_min=x_min)
+    xs = np.array([[p[0]] for pts in rows for p in pts])
+    if np.ptp(xs) == 0:
+        return PowerLaw(False, "all points have the same gd*", x_min=x_min)
+    A = np.zeros((n, k + 1))
+    b = np.zeros(n)
+    i = 0
+    for j, pts in enumerate(rows):
+        for lx, ly, s in pts:
+            A[i, j] = 1.0 / s
+            A[i, k] = lx / s
+            b[i] = ly / s
+            i += 1
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    cov = np.linalg.pinv(A.T @ A)
+    chi2 = float(np.sum((A @ sol - b) ** 2))
+    dof = n - (k + 1)
+    chi2_red = chi2 / dof if dof > 0 else NAN
+    s_err = math.sqrt(max(cov[k, k], 0.0))
+    pref = {}
+    for j, label in enumerate(labels):
+        D = math.exp(sol[j])
+        pref[label] = (D, D * math.sqrt(max(cov[j, j], 0.0)))
+    return PowerLaw(
+        True,
+        exponent=float(sol[k]),
+        exponent_stderr=s_err,
+        exponent_stderr_scaled=s_err * math.sqrt(chi2_red) if is_finite(chi2_red) else s_err,
+        prefactors=pref,
+        chi2_red=chi2_red,
+        n_points=n,
+        x_min=x_min,
+    )
+
+
+def fluctuation_law(study):
+    """vrms* = D_R gd*^s for gd* >= 0.4 (SPEC 9: vrms* proportional to gd*)."""
+    return fit_joint_power_law(
+        study.groups, lambda r: r.gamma_dot_star, lambda r: r.v_rms_star, lambda r: r.v_rms_star_stderr, 0.4
+    )
+
+
+# ---- the comparison with the published numbers --------------------------------------------
+
+
+@dataclass
+class Comparison:
+    quantity: str
+    published: str
+    value: str
+    verdict: str
+    note: str = ""
+
+
+def not_measured(reason):
+    return "not measured in this study (" + reason + ")"
+
+
+def verdict(value, sigma_study, published, sigma_published):
+    sigma = math.hypot(sigma_study if is_finite(sigma_study) else 0.0, sigma_published)
+    return AGREES if abs(value - published) <= 2 * sigma else DISAGREES
+
+
+def group_at(study, R):
+    """The group at this R with the most runs (the study's default d, g, e)."""
+    cands = [g for g in study.groups if same_value(g.R, R)]
+    return max(cands, key=lambda g: len(g.runs)) if cands else None
+
+
+def plain_throats(study):
+    return [t for t in study.throats if t.triangulation == "delaunay"]
+
+
+def passing_probability_at(study, R):
+    """Mean P_p(R) over the plain-Delaunay throats files, its error (binomial and the spread
+    between files) and a note; or (None, reason)."""
+    tables = plain_throats(study)
+    if not study.throats:
+        return None, "no throats-stage file"
+    if not tables:
+        return None, "no plain-Delaunay throats file (only " + ", ".join(sorted({t.triangulation for t in study.throats})) + ")"
+    # P_p is nearly shear-independent only for gd* <~ 0.1 (SPEC 9): prefer the beds sheared so.
+    slow = [t for t in tables if study.bed_for(t.source) is not None
+            and study.bed_for(t.source).file.num("gamma_dot_star") <= 0.1]
+    tables = slow or tables
+    values, variances = [], []
+    for t in tables:
+        p = t.at(R)
+        if p is None:
+            continue
+        values.append(p)
+        variances.append(p * (1 - p) / t.n_facets if t.n_facets > 0 else NAN)
+    if not values:
+        lo = min(t.R[0] for t in tables)
+        hi = max(t.R[-1] for t in tables)
+        return None, f"R = {number(R)} outside the throats tables' R range [{number(lo)}, {number(hi)}]"
+    n = len(values)
+    mean = float(np.mean(values))
+    var = float(np.nanmean(variances)) / n if any(is_finite(v) for v in variances) else 0.0
+    if n > 1:
+        var += float(np.var(values, ddof=1)) / n
+    phis = []
+    for t in tables:
+        bed = study.bed_for(t.source)
+        if bed is not None and is_finite(bed.file.num("phi")):
+            phis.append(bed.file.num("phi"))
+    if phis:
+        note = "bed phi = " + (fmt(phis[0], 3) if len(phis) == 1 else f"{fmt(min(phis), 3)}–{fmt(max(phis), 3)}")
+    else:
+        note = "bed phi unknown (its equilibrate file is not among the inputs)"
+    note += f"; {n} throats file(s)" + (", beds at gd* <= 0.1" if slow else "")
+    return (mean, math.sqrt(var)), note
+
+
+def comparisons(study, law_vrms):
+    rows = []
+    fit = study.fit
+    no_fit = "no fit file" if fit is None else None
+
+    # P_p at R = 2 and R = 6 (plain Delaunay, phi = 0.58).
+    for R, pub in ((2, "0.17"), (6, "0.93")):
+        q = f"P_p(R = {R}) at phi = 0.58 (plain Delaunay)"
+        got, note = passing_probability_at(study, R)
+        if got is None:
+            rows.append(Comparison(q, pub, "—", not_measured(note)))
+        else:
+            v, e = got
+            rows.append(Comparison(q, pub, fmt_pm(v, e) if e > 0 else fmt(v), verdict(v, e, float(pub), published_error(pub)), note))
+
+    # Free sifting: R_t and P_p = 1 above 6.5.
+    tables = plain_throats(study) or study.throats
+    if not tables:
+        rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", "—", not_measured("no throats-stage file")))
+        rows.append(Comparison("P_p = 1 (free sifting) for R > 6.5", "1", "—", not_measured("no throats-stage file")))
+    else:
+        rts = [t.file.num("R_t") for t in tables if is_finite(t.file.num("R_t"))]
+        if rts:
+            rt = float(np.mean(rts))
+            err = float(np.std(rts, ddof=1) / math.sqrt(len(rts))) if len(rts) > 1 else 0.0
+            rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", fmt_pm(rt, err) if err > 0 else fmt(rt, 3),
+                                   verdict(rt, err, 6.5, published_error("6.5")),
+                                   f"d / smallest open constriction; {len(rts)} throats file(s)"))
+        else:
+            rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", "—", not_measured("R_t not recorded in the throats files")))
+        above = sorted({float(R) for t in tables for R in t.R if R > 6.5})
+        if not above:
+            rows.append(Comparison("P_p = 1 (free sifting) for R > 6.5", "1", "—",
+                                   not_measured("the throats tables hold no R > 6.5")))
+        for R in above:
+            got, note = passing_probability_at(study, R) if plain_throats(study) else (None, "")
+            if got is None:
+                vals = [t.at(R) for t in tables if t.at(R) is not None]
+                got = (float(np.mean(vals)), 0.0)
+                note = tables[0].triangulation + " triangulation"
+            v, e = got
+            rows.append(Comparison(f"P_p(R = {number(R)}) (free sifting: 1)", "1", fmt(v, 4),
+                                   AGREES if v == 1.0 or verdict(v, e, 1.0, 0.0) == AGREES else DISAGREES, note))
+
+    # Peaks of vp*(gd*).
+    for R, pub in ((2, "0.14"), (6.5, "0.03")):
+        q = f"gd* of the peak of vp*, R = {number(R)}"
+        g = group_at(study, R)
+        if g is None:
+            rows.append(Comparison(q, pub, "—", not_measured(f"no runs at R = {number(R)}")))
+        elif no_fit:
+            rows.append(Comparison(q, pub, "—", not_measured(no_fit)))
+        elif g.fit is None:
+            rows.append(Comparison(q, pub, "—", not_measured(f"R = {g.label} is not in the fit file")))
+        else:
+            peak = g.fit.node.sub("peak")
+            if peak.fitted() and peak.param("gamma_dot_star"):
+                p = peak.param("gamma_dot_star")
+                e = study_error(p)
+                rows.append(Comparison(q, pub, fmt_pm(p[0], e), verdict(p[0], e, float(pub), published_error(pub)),
+                                       f"parabola in ln gd*; measured maximum at gd* = {fmt(as_float(peak.attrs.get('measured_gamma_dot_star')), 3)}"))
+            else:
+                rows.append(Comparison(q, pub, "—", not_measured("peak not fitted: " + peak.reason())))
+
+    # High-shear exponents.
+    for name, node_name, q, rng in (
+        ("a", "high_shear_rate", "exponent a of vp* ∝ gd*^-a", "gd* >= 0.4"),
+        ("b", "high_shear_fluctuation", "exponent b of vp* ∝ vrms*^-b", "vrms* >= 0.4"),
+    ):
+        if no_fit:
+            rows.append(Comparison(q, "1", "—", not_measured(no_fit)))
+            continue
+        node = fit.root.sub(node_name)
+        if node.fitted() and node.param(name):
+            p = node.param(name)
+            e = study_error(p)
+            rng = f"{node.attrs.get('law', '')}, range >= {fmt(as_float(node.attrs.get('range_min')), 3)}"
+            rows.append(Comparison(q, "1", fmt_pm(p[0], e), verdict(p[0], e, 1.0, 0.0),
+                                   f"{rng}; {int(as_float(node.attrs.get('n_points'), 0))} points"))
+        else:
+            rows.append(Comparison(q, "1", "—", not_measured("not fitted: " + node.reason())))
+
+    q = "exponent s of vrms* ∝ gd*^s (gd* >= 0.4)"
+    if law_vrms.fitted:
+        e = max(law_vrms.exponent_stderr, law_vrms.exponent_stderr_scaled if is_finite(law_vrms.exponent_stderr_scaled) else 0)
+        rows.append(Comparison(q, "1", fmt_pm(law_vrms.exponent, e), verdict(law_vrms.exponent, e, 1.0, 0.0),
+                               f"fitted by this report (weighted, in ln vrms*); {law_vrms.n_points} points"))
+    else:
+        rows.append(Comparison(q, "1", "—", not_measured(law_vrms.reason)))
+
+    rows.append(monotonic_in_R(study))
+    rows.extend(static_c1(study))
+    rows.append(scaling_with_d_and_g(study))
+    rows.append(fine_density_effect(study))
+    return rows
+
+
+def levels(runs, tol=1e-3):
+    """Runs bucketed by gd* (relative tolerance tol; gd* = 0 its own level)."""
+    out = []
+    for r in sorted(runs, key=lambda r: r.gamma_dot_star):
+        x = r.gamma_dot_star
+        if out and (x == out[-1][0] == 0 or (x > 0 and out[-1][0] > 0 and abs(x - out[-1][0]) <= tol * x)):
+            out[-1][1].append(r)
+        else:
+            out.append((x, [r]))
+    return out
+
+
+def monotonic_in_R(study):
+    q = "vp* grows monotonically with R at every gd*"
+    # Compare only runs that differ in R alone (the default d, g, e of the study).
+    by_rest = {}
+    for r in study.runs:
+        if r.has_v_p and is_finite(r.v_p_star_stderr):
+            k = next((k for k in by_rest if all(same_value(a, b) for a, b in zip(k, r.key[1:]))), r.key[1:])
+            by_rest.setdefault(k, []).append(r)
+    checked, violations = 0, []
+    for runs in by_rest.values():
+        for gd, rs in levels(runs):
+            Rs = sorted({r.R for r in rs})
+            if len(Rs) < 2:
+                continue
+            checked += 1
+            # Mean vp* per R at this level.
+            per_R = []
+            for R in Rs:
+                pts = [r for r in rs if same_value(r.R, R)]
+                w = [1 / r.v_p_star_stderr ** 2 if r.v_p_star_stderr > 0 else 0 for r in pts]
+                if sum(w) > 0:
+                    v = sum(wi * r.v_p_star for wi, r in zip(w, pts)) / sum(w)
+                    e = 1 / math.sqrt(sum(w))
+                else:
+                    v, e = float(np.mean([r.v_p_star for r in pts])), 0.0
+                per_R.append((R, v, e))
+            for (R1, v1, e1), (R2, v2, e2) in zip(per_R, per_R[1:]):
+                if v2 < v1 - 2 * math.hypot(e1, e2):
+                    violations.append(f"gd* = {fmt(gd, 3)}: vp*(R = {number(R2)}) = {fmt_pm(v2, e2)} < vp*(R = {number(R1)}) = {fmt_pm(v1, e1)}")
+    if checked == 0:
+        return Comparison(q, "monotonic", "—", not_measured("no gd* has runs at two or more R"))
+    if violations:
+        return Comparison(q, "monotonic", f"{checked - len(set(v.split(':')[0] for v in violations))} of {checked} gd* levels ordered",
+                          DISAGREES, "; ".join(violations[:3]) + (" …" if len(violations) > 3 else ""))
+    return Comparison(q, "monotonic", f"{checked} of {checked} gd* levels ordered", AGREES,
+                      "pairs of neighbouring R compared within 2 sigma")
+
+
+def static_c1(study):
+    q = "static free-sifting vp* = c1 = 0.09 sqrt(R)"
+    rows = []
+    for g in study.groups:
+        free = g.fit.free_sifting if g.fit is not None else None
+        if free is None:
+            tables = plain_throats(study) or study.throats
+            vals = [t.at(g.R) for t in tables if t.at(g.R) is not None]
+            free = bool(vals) and min(vals) == 1.0
+        if not free:
+            continue
+        pts = [r for r in g.static if r.has_v_p and is_finite(r.v_p_star_stderr) and r.v_p_star_stderr > 0]
+        if not pts:
+            continue
+        w = [1 / r.v_p_star_stderr ** 2 for r in pts]
+        v = sum(wi * r.v_p_star for wi, r in zip(w, pts)) / sum(w)
+        e = 1 / math.sqrt(sum(w))
+        c1 = 0.09 * math.sqrt(g.R)
+        rows.append(Comparison(f"{q}, {g.display()}", f"{c1:.4f}", fmt_pm(v, e),
+                               verdict(v, e, c1, 0.005 * math.sqrt(g.R)), f"{len(pts)} static run(s), P_p = 1"))
+    if not rows:
+        rows.append(Comparison(q, "0.09 sqrt(R)", "—", not_measured("no static run (gd* = 0, with passes) at a free-sifting R")))
+    return rows
+
+
+def scaling_with_d_and_g(study):
+    q = "vp* unchanged by d (2.5–15 mm) and g (4.9–29 m/s²) at fixed R, gd*"
+    pairs, bad = 0, []
+    keyed = {}
+    for r in study.runs:
+        if r.has_v_p and is_finite(r.v_p_star_stderr):
+            keyed.setdefault((number(r.R), number(r.restitution_bed_fine)), []).append(r)
+    for runs in keyed.values():
+        for gd, rs in levels(runs):
+            dg = {(number(r.d), number(r.g)) for r in rs}
+            if len(dg) < 2:
+                continue
+            ref = max(rs, key=lambda r: sum(1 for x in rs if same_value(x.d, r.d) and same_value(x.g, r.g)))
+            for r in rs:
+                if same_value(r.d, ref.d) and same_value(r.g, ref.g):
+                    continue
+                pairs += 1
+                if abs(r.v_p_star - ref.v_p_star) > 2 * math.hypot(r.v_p_star_stderr, ref.v_p_star_stderr):
+                    bad.append(f"R = {number(r.R)}, gd* = {fmt(gd, 3)}, d = {number(r.d)} m, g = {number(r.g)}")
+    if pairs == 0:
+        return Comparison(q, "unchanged", "—", not_measured("d and g are not varied at a common R and gd*"))
+    return Comparison(q, "unchanged", f"{pairs - len(bad)} of {pairs} pairs within 2 sigma",
+                      AGREES if not bad else DISAGREES, "; ".join(bad[:3]))
+
+
+def fine_density_effect(study):
+    q = "fine density over two decades changes v_rms by < 7 %"
+    changes = []
+    keyed = {}
+    for r in study.runs:
+        if is_finite(r.v_rms) and r.v_rms > 0:
+            keyed.setdefault(tuple(number(x) for x in r.key), []).append(r)
+    for runs in keyed.values():
+        for gd, rs in levels(runs):
+            dens = sorted({r.fine_density for r in rs if is_finite(r.fine_density)})
+            if len(dens) < 2:
+                continue
+            v = [r.v_rms for r in rs]
+            e = [r.v_rms_star_stderr * r.velocity_scale for r in rs]
+            lo, hi = int(np.argmin(v)), int(np.argmax(v))
+            change = (v[hi] - v[lo]) / v[lo]
+            err = math.hypot(e[hi] / v[lo], v[hi] * e[lo] / v[lo] ** 2) if all(is_finite(x) for x in e) else 0.0
+            changes.append((change, err, rs[0].R, gd, dens[-1] / dens[0]))
+    if not changes:
+        return Comparison(q, "< 7 %", "—", not_measured("the fine density is not varied at a common R and gd*"))
+    worst = max(changes, key=lambda c: c[0])
+    ok = all(c[0] - 2 * c[1] < 0.07 for c in changes)
+    return Comparison(q, "< 7 %", f"largest change {100 * worst[0]:.1f} ± {100 * worst[1]:.1f} %",
+                      AGREES if ok else DISAGREES,
+                      f"worst at R = {number(worst[2])}, gd* = {fmt(worst[3], 3)} (density ratio {fmt(worst[4], 3)}); {len(changes)} set(s)")
+
+
+# ---- Markdown ------------------------------------------------------------------------------
+
+
+def cell(text):
+    s = str(text).replace("|", "\\|").replace("\n", " ").strip()
+    return s if s else "—"
+
+
+def table(header, rows):
+    out = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        out.append("| " + " | ".join(cell(c) for c in row) + " |")
+    return "\n".join(out) + "\n"
+
+
+def distinct(values):
+    seen = []
+    for v in values:
+        if v not in seen:
+            seen.append(v)
+    return seen
+
+
+def values_text(values, formatter=lambda v: fmt(v, 4)):
+    vs = distinct([v for v in values if not (isinstance(v, float) and math.isnan(v))])
+    if not vs:
+        return "not recorded"
+    return ", ".join(formatter(v) if isinstance(v, float) else str(v) for v in vs)
+
+
+def parameters_section(study):
+    lines = ["## Study parameters\n"]
+    runs = study.runs
+    d = distinct(number(r.d) for r in runs)
+    rows = []
+    box_file = study.first_with("box")
+    if box_file is not None:
+        b = box_file.box
+        dd = as_float(b.get("d", runs[0].d))
+        h = as_float(b.get("y_top", NAN)) - as_float(b.get("y_bottom", NAN))
+        rows.append(("box Lx × Lz (periodic)", f"{fmt(as_float(b.get('Lx')) / dd, 4)} d × {fmt(as_float(b.get('Lz')) / dd, 4)} d "
+                     f"({fmt(as_float(b.get('Lx')), 4)} m × {fmt(as_float(b.get('Lz')), 4)} m)", os.path.basename(box_file.path)))
+        if is_finite(h):
+            rows.append(("gap h between the wall planes", f"{fmt(h / dd, 4)} d", os.path.basename(box_file.path) + " (/box)"))
+    else:
+        rows.append(("box", "not recorded (no input file holds a /box group)", "—"))
+    rows.append(("bed diameter d", ", ".join(f"{x} m" for x in d), "shear /summary"))
+    rows.append(("gravity g", values_text([r.g for r in runs]) + " m/s²", "shear /summary"))
+    mat_file = study.first_with("material")
+    if mat_file is not None:
+        m = mat_file.material
+        rows.append(("Young's modulus Y (bed)", fmt(as_float(m.get("youngs_modulus_bed"))) + " Pa", os.path.basename(mat_file.path) + " (/material)"))
+        rows.append(("Poisson ratio nu (bed)", fmt(as_float(m.get("poisson_bed"))), os.path.basename(mat_file.path) + " (/material)"))
+        rows.append(("density bed / fine", f"{fmt(as_float(m.get('density_bed')))} / {fmt(as_float(m.get('density_fine')))} kg/m³",
+                     os.path.basename(mat_file.path) + " (/material)"))
+        for pair in ("bed_bed", "bed_fine", "wall_bed", "wall_fine"):
+            e, mu = as_float(m.get("restitution_" + pair)), as_float(m.get("friction_" + pair))
+            rows.append((f"restitution e / friction mu, {pair.replace('_', '–')}", f"{fmt(e)} / {fmt(mu)}",
+                         os.path.basename(mat_file.path) + " (/material)"))
+    else:
+        rows.append(("material (Y, nu, e, mu)", "not recorded (no input file holds a /material group)", "—"))
+    rows.append(("bed–fine restitution (shear runs)", values_text([r.restitution_bed_fine for r in runs]), "shear /summary"))
+    rows.append(("fine density (shear runs)", values_text([r.fine_density for r in runs]) + " kg/m³", "shear /summary"))
+    rows.append(("size ratios R", values_text(sorted({r.R for r in runs}), number), "shear /summary"))
+    rows.append(("shear rates gd*", values_text(sorted({r.gamma_dot_star for r in runs}), lambda v: fmt(v, 3)), "shear /summary"))
+    rows.append(("coupling", values_text([r.coupling for r in runs]), "shear /summary"))
+    rows.append(("stabilising gain kappa", values_text([r.kappa for r in runs]), "shear /summary"))
+    rows.append(("timestep fraction of the Rayleigh time", values_text([r.dt_fraction for r in runs]), "shear /summary"))
+    dtb, dtf = [r.dt_bed for r in runs if is_finite(r.dt_bed)], [r.dt_fine for r in runs if is_finite(r.dt_fine)]
+    if dtb:
+        rows.append(("timestep bed / fine", f"{fmt(min(dtb), 3)}–{fmt(max(dtb), 3)} s / " +
+                     (f"{fmt(min(dtf), 3)}–{fmt(max(dtf), 3)} s" if dtf else "not recorded"), "shear /summary"))
+    passes = [r.n_passes for r in runs]
+    rows.append(("fine passes per run", f"{min(passes)}–{max(passes)} (total {sum(p for p in passes if p > 0)})", "shear /summary"))
+    params_file = study.first_with("params")
+    if params_file is not None and "integrator" in params_file.params:
+        rows.append(("integrator", str(params_file.params["integrator"]), os.path.basename(params_file.path) + " (/params)"))
+    versions = distinct([r.file.percola_version for r in runs] + [t.file.percola_version for t in study.throats]
+                        + [b.file.percola_version for b in study.beds] + ([study.fit.file.percola_version] if study.fit else []))
+    rows.append(("percola version", ", ".join(versions), "root attribute"))
+    rows.append(("files read", f"{len(runs)} shear, {len(study.beds)} equilibrate, {len(study.throats)} throats, "
+                 f"{1 if study.fit else 0} fit", "—"))
+    lines.append(table(("parameter", "value", "from"), rows))
+
+    # The shear configuration: what every run shares, and which keys vary.
+    configs = [r.file.config for r in runs]
+    keys = distinct(k for c in configs for k in c)
+    shared, varying = [], []
+    for k in keys:
+        vals = distinct(c.get(k, "(absent)") for c in configs)
+        if k.split(".")[-1] in ("in", "out", "config", "threads", "quiet"):
+            continue
+        (shared if len(vals) == 1 else varying).append((k, vals))
+    if shared:
+        lines.append("\nConfiguration shared by every shear run (`config` root attribute):\n")
+        lines.append(table(("option", "value"), [(k, v[0] if v[0] != "" else '""') for k, v in shared]))
+    if varying:
+        lines.append("\nOptions that differ between shear runs: " + ", ".join(f"`{k}` ({len(v)} values)" for k, v in varying) + ".\n")
+    return "\n".join(lines)
+
+
+def runs_section(study):
+    rows = []
+    for g in study.groups:
+        for r in g.runs:
+            t, terr = r.trap_time_scaled
+            vp = fmt_pm(r.v_p_star, r.v_p_star_stderr) if r.has_v_p else ("n/a (no passes)" if r.n_passes == 0 else "n/a (NaN)")
+            vrms = fmt_pm(r.v_rms_star, r.v_rms_star_stderr) if is_finite(r.v_rms_star) else "n/a"
+            rows.append((
+                g.display(), "0 (static)" if r.is_static else fmt(r.gamma_dot_star, 4), fmt(r.P0, 4), fmt(r.phi, 4), vp, vrms,
+                fmt(r.v_rms_bed_scaled, 3), r.n_passes, fmt_pm(t, terr) if is_finite(t) else "n/a", r.coupling,
+                fmt(r.kappa, 3), fmt(r.wall_seconds, 4), os.path.basename(r.path),
+            ))
+    text = ["## Runs\n",
+            "One row per shear-stage file. vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d) (fines), "
+            "vrms*_bed the same for bed particles, t_trap* = mean trapping time × sqrt(g/d); errors are standard errors.\n",
+            table(("group", "gd*", "P0 (Pa)", "phi", "vp*", "vrms*", "vrms*_bed", "passes", "t_trap*", "coupling",
+                   "kappa", "wall (s)", "file"), rows)]
+    no_passes = [r for r in study.runs if not r.has_v_p]
+    if no_passes:
+        text.append(f"\n{len(no_passes)} run(s) have no percolation velocity (no fine crossed the band, or vp* is NaN); "
+                    "they appear in the table but in no figure or fit: "
+                    + ", ".join(os.path.basename(r.path) for r in no_passes) + ".\n")
+    return "\n".join(text)
+
+
+def beds_section(study):
+    text = ["## Equilibrated beds\n"]
+    if not study.beds:
+        text.append("No equilibrate-stage file was given: the beds' P0 search is not reported here "
+                    "(P0 and phi of each run are in the run table).\n")
+        return "\n".join(text)
+    rows = []
+    for b in sorted(study.beds, key=lambda b: b.file.num("gamma_dot_star")):
+        s = b.file
+        rows.append((
+            fmt(s.num("gamma_dot_star"), 4), fmt(s.num("P0"), 4), fmt_pm(s.num("phi"), s.num("phi_stderr")),
+            "yes" if s.num("phi_controlled") == 1 else "no", "yes" if s.num("converged") == 1 else "no",
+            fmt(s.num("inertial_number"), 3), fmt(s.num("P0_over_Y"), 3), fmt(s.num("max_overlap_ratio"), 3),
+            fmt(s.num("profile_linearity_error"), 3), fmt(s.num("kappa"), 3), fmt(s.num("strain"), 3),
+            fmt(s.num("wall_seconds"), 4), str(s.get("message", "")) or "—", os.path.basename(b.path),
+        ))
+    text.append(table(("gd*", "P0 (Pa)", "phi", "phi P0-controlled", "converged", "I", "P0/Y", "max overlap/d",
+                       "profile linearity error", "kappa", "strain", "wall (s)", "message", "file"), rows))
+    return "\n".join(text)
+
+
+def throats_section(study):
+    text = ["## Pore throats\n"]
+    if not study.throats:
+        text.append("No throats-stage file was given: P_p(R) is not measured, and no low-shear fit can be made.\n")
+        return "\n".join(text)
+    Rs = sorted({float(R) for t in study.throats for R in t.R})
+    rows = []
+    for t in study.throats:
+        bed = study.bed_for(t.source)
+        src = os.path.basename(t.source) if t.source else "—"
+        if bed is not None:
+            src += f" (gd* = {fmt(bed.file.num('gamma_dot_star'), 3)}, phi = {fmt(bed.file.num('phi'), 3)})"
+        rows.append([os.path.basename(t.path), t.triangulation, t.n_facets, fmt(t.file.num("R_t"), 4),
+                     fmt(t.file.num("R_at_P_p_0.5"), 4), fmt(t.file.num("R_at_P_p_0.9"), 4), fmt(t.file.num("R_at_P_p_0.99"), 4)]
+                    + [fmt(t.at(R), 3) if t.at(R) is not None else "n/a" for R in Rs] + [src])
+    text.append("P_p(R): the fraction of facets whose constriction is wider than d/R; R_t = d / the smallest open constriction.\n")
+    text.append(table(["file", "triangulation", "facets", "R_t", "R at P_p = 0.5", "R at P_p = 0.9", "R at P_p = 0.99"]
+                      + [f"P_p({number(R)})" for R in Rs] + ["bed"], rows))
+    return "\n".join(text)
+
+
+def fits_section(study, law_vrms):
+    text = ["## Fitted parameters\n"]
+    fit = study.fit
+    if fit is None:
+        why = f"the fit file {study.fit_path} does not exist" if study.fit_path else "no fit file was given (--fit)"
+        text.append(f"Not fitted: {why}. The figures show the data without model curves.\n")
+    else:
+        s = fit.root.sub("summary").attrs
+        text.append(f"From `{os.path.basename(fit.path)}`. {s.get('error_convention', '')}. "
+                    f"Low-shear range: {s.get('low_shear_range', '—')}; c1 = {s.get('c1_law', '—')}. "
+                    "Errors quoted: the unscaled 1-sigma error, with the chi2-scaled one in brackets.\n")
+        notes = []
+
+        def pe(node, name, what, label):
+            if not node.fitted() or node.param(name) is None:
+                notes.append(f"R = {label}, {what}: {node.reason()}")
+                return f"— [{len(notes)}]"
+            v, e, es = node.param(name)
+            return fmt_pm(v, e) + (f" [{fmt(es, 2)}]" if is_finite(es) else "")
+
+        rows = []
+        for g in fit.groups:
+            n = g.node
+            low, peak = n.sub("low_shear"), n.sub("peak")
+            hr, hf = n.sub("high_shear_rate"), n.sub("high_shear_fluctuation")
+            c1 = as_float(n.attrs.get("c1"))
+            c1_err = as_float(n.attrs.get("c1_stderr"), 0.0)
+            rows.append((
+                g.label, fmt(g.passing_probability, 4) if g.passing_probability is not None else "unknown",
+                fmt_pm(c1, c1_err) if c1_err > 0 else fmt(c1, 4), pe(low, "c2", "low shear", g.label),
+                pe(low, "C", "C (low shear)", g.label) if low.fitted() else "—",
+                fmt(as_float(low.attrs.get("chi2_red")), 3) if "chi2_red" in low.attrs else "—",
+                int(as_float(low.attrs.get("n_points"), 0)),
+                pe(peak, "gamma_dot_star", "peak", g.label),
+                pe(peak, "v_p_star", "peak vp*", g.label) if peak.fitted() else "—",
+                fmt(as_float(peak.attrs.get("chi2_red")), 3) if "chi2_red" in peak.attrs else "—",
+                f"{fmt(as_float(peak.attrs.get('measured_gamma_dot_star')), 3)} / {fmt(as_float(peak.attrs.get('measured_v_p_star')), 3)}",
+                pe(hr, "A", "vp* = A_R gd*^-a", g.label), int(as_float(hr.attrs.get("n_points"), 0)),
+                pe(hf, "B", "vp* = B_R vrms*^-b", g.label), int(as_float(hf.attrs.get("n_points"), 0)),
+            ))
+        text.append(table(("R", "P_p", "c1", "c2", "C", "chi2_red (low shear)", "n (low shear)", "gd*_peak", "vp*_peak",
+                           "chi2_red (peak)", "measured max gd* / vp*", "A_R", "n (A)", "B_R", "n (B)"), rows))
+        joint = []
+        for node_name, name in (("high_shear_rate", "a"), ("high_shear_fluctuation", "b")):
+            node = fit.root.sub(node_name)
+            law = node.attrs.get("law", node_name)
+            if node.fitted() and node.param(name):
+                v, e, es = node.param(name)
+                joint.append((law, f"{name} = {fmt_pm(v, e)} [{fmt(es, 2)}]",
+                              fmt(as_float(node.attrs.get("chi2_red")), 3) if "chi2_red" in node.attrs else "—",
+                              int(as_float(node.attrs.get("n_points"), 0)), f">= {fmt(as_float(node.attrs.get('range_min')), 3)}"))
+            else:
+                joint.append((law, "not fitted: " + node.reason(), "—", int(as_float(node.attrs.get("n_points"), 0)),
+                              f">= {fmt(as_float(node.attrs.get('range_min')), 3)}"))
+        if law_vrms.fitted:
+            joint.append(("vrms* = D_R gd*^s (this report)", f"s = {fmt_pm(law_vrms.exponent, law_vrms.exponent_stderr)} "
+                          f"[{fmt(law_vrms.exponent_stderr_scaled, 2)}]", fmt(law_vrms.chi2_red, 3), law_vrms.n_points, ">= 0.4"))
+        else:
+            joint.append(("vrms* = D_R gd*^s (this report)", "not fitted: " + law_vrms.reason, "—", law_vrms.n_points, ">= 0.4"))
+        text.append("\nHigh-shear laws (one exponent for all groups):\n")
+        text.append(table(("law", "exponent", "chi2_red", "n", "range"), joint))
+        if notes:
+            text.append("\nNot fitted:\n")
+            text.append("\n".join(f"{i + 1}. {n}" for i, n in enumerate(notes)) + "\n")
+        unmatched = [g.display() for g in study.groups if g.fit is None]
+        if unmatched:
+            text.append("\nGroups of shear runs absent from the fit file (no curves drawn): " + "; ".join(unmatched) + ".\n")
+    if fit is None and law_vrms.fitted:
+        text.append(f"\nvrms* = D_R gd*^s (fitted by this report, gd* >= 0.4): s = "
+                    f"{fmt_pm(law_vrms.exponent, law_vrms.exponent_stderr)}, chi2_red = {fmt(law_vrms.chi2_red, 3)}, "
+                    f"{law_vrms.n_points} points.\n")
+    return "\n".join(text)
+
+
+def comparison_section(study, law_vrms):
+    rows = comparisons(study, law_vrms)
+    text = ["## Comparison with the published study\n",
+            "The published numbers (SPEC section 9) carry no error bars: each is taken as exact to half a unit of its "
+            "last digit (0.17 means 0.17 ± 0.005; the exponents are exactly 1). A number agrees when "
+            "|this study − published| <= 2 sigma, with sigma² the sum of the two squared errors; a fitted parameter's "
+            "error is the larger of its unscaled and chi2-scaled standard errors.\n",
+            table(("quantity", "published", "this study", "agreement", "note"),
+                  [(r.quantity, r.published, r.value, r.verdict, r.note or "—") for r in rows])]
+    return "\n".join(text), rows
+
+
+def figures_section(figures):
+    text = ["## Figures\n"]
+    for i, fig in enumerate(figures, 1):
+        text.append(f"{i}. **{fig.title}** — [{fig.png}]({fig.png}), [{fig.pdf}]({fig.pdf})  \n   {fig.caption}")
+        for note in fig.notes:
+            text.append(f"   - {note}")
+        text.append("")
+        text.append(f"   ![{fig.title}]({fig.png})\n")
+    return "\n".join(text)
+
+
+def notes_section(study):
+    lines = []
+    for role, path in study.missing:
+        lines.append(f"- missing {role} file: `{path}` (named on the command line, not found; left out)")
+    if not lines:
+        return ""
+    return "## Missing inputs\n\n" + "\n".join(lines) + "\n"
+
+
+def build_report(study, figures):
+    law_vrms = fluctuation_law(study)
+    comparison, rows = comparison_section(study, law_vrms)
+    parts = [f"# percola study `{study.name}`\n",
+             f"Figures and tables made from the HDF5 outputs of the study in `{study.directory}` "
+             f"({len(study.runs)} shear runs in {len(study.groups)} group(s)). Units: SI; scaled variables "
+             "gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d).\n",
+             notes_section(study), parameters_section(study), runs_section(study), beds_section(study),
+             throats_section(study), fits_section(study, law_vrms), comparison, figures_section(figures)]
+    if study.preset_path:
+        parts.append("## Study definition\n")
+        if study.preset_text:
+            parts.append(f"The preset `{study.preset_path}`:\n\n```make\n{study.preset_text.rstrip()}\n```\n")
+        else:
+            parts.append(f"The preset `{study.preset_path}` was named but not found.\n")
+    return "\n".join(p for p in parts if p), rows

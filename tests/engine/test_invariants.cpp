@@ -1,0 +1,105 @@
+// The invariants every run watches: each one is triggered on purpose and must stop the
+// run with a message naming the particle, the step and the likely cause.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <unistd.h>
+
+#include "analysis/invariants.hpp"
+#include "util.hpp"
+
+namespace percola {
+namespace {
+
+System two_spheres(double separation_in_d) {
+  const double d = 0.005, r = d / 2;
+  System s = test::empty_system(10 * d, 10 * d, 10 * d);
+  s.particles.add(7, Kind::Bed, r, test::sphere_mass(r), 5 * d, 5 * d, 5 * d);
+  s.particles.add(9, Kind::Bed, r, test::sphere_mass(r), 5 * d + separation_in_d * d, 5 * d, 5 * d);
+  s.set_timestep_fraction(0.2);
+  s.initialise();
+  return s;
+}
+
+std::string violation(const System& s, InvariantOptions o = {}) {
+  try {
+    InvariantGuard(s, o).check(s, true);
+  } catch (const InvariantViolation& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Invariants, QuietStatePasses) { EXPECT_EQ(violation(two_spheres(1.5)), ""); }
+
+TEST(Invariants, NonFiniteStateIsNamed) {
+  System s = two_spheres(1.5);
+  s.particles.vy[1] = std::numeric_limits<double>::quiet_NaN();
+  const auto m = violation(s);
+  EXPECT_NE(m.find("non-finite"), std::string::npos) << m;
+  EXPECT_NE(m.find("id 9"), std::string::npos) << m;
+  EXPECT_NE(m.find("timestep"), std::string::npos) << m;
+}
+
+TEST(Invariants, EscapeFromTheGapIsNamed) {
+  System s = two_spheres(1.5);
+  s.particles.y[0] = -0.01;  // below the bottom plane by more than its radius
+  const auto m = violation(s);
+  EXPECT_NE(m.find("left the gap"), std::string::npos) << m;
+  EXPECT_NE(m.find("id 7"), std::string::npos) << m;
+}
+
+TEST(Invariants, OverlapBeyondTheBoundNamesBothParticles) {
+  System s = two_spheres(0.8);  // overlap 0.2 d = 40 % of the radius
+  EXPECT_NEAR(s.stats.last_max_overlap_ratio, 0.4, 1e-12);
+  const auto m = violation(s);
+  EXPECT_NE(m.find("exceeds the bound"), std::string::npos) << m;
+  EXPECT_NE(m.find("id 7"), std::string::npos) << m;
+  EXPECT_NE(m.find("id 9"), std::string::npos) << m;
+  // A bound set for the row's physics lets it pass.
+  EXPECT_EQ(violation(s, {0.5}), "");
+}
+
+TEST(Invariants, DefaultBoundFollowsTheLoad) {
+  System s = two_spheres(1.5);
+  EXPECT_DOUBLE_EQ(default_overlap_bound(s), 0.1);  // a light load: the floor
+  // P0 = 1 MPa on d = 5 mm spheres of Y = 5e7 Pa: F = 25 N, static Hertz overlap
+  // (3F / (4 Y* sqrt(R*)))^(2/3) with Y* = Y / (2 (1 - nu^2)), R* = d/4.
+  s.set_overburden_pressure(1e6);
+  const double weight = 2500 * 0.6 * s.params.gravity * s.gap();  // no gravity in this scene
+  const double F = (1e6 + weight) * 0.005 * 0.005, ystar = 5e7 / (2 * (1 - 0.09));
+  const double delta = std::pow(3 * F / (4 * ystar * std::sqrt(0.00125)), 2.0 / 3.0);
+  EXPECT_NEAR(default_overlap_bound(s), 10 * delta / 0.0025, 1e-12);
+}
+
+TEST(Invariants, EnergyGrowthInAnUndrivenSceneStopsTheStage) {
+  // Settling at the full Rayleigh time is unstable for this stiffness: the stage must stop
+  // through the energy invariant, say why, and leave a diagnostic checkpoint, not a bed.
+  namespace fs = std::filesystem;
+  const std::string out = (fs::temp_directory_path() / ("percola_inv_" + std::to_string(::getpid()) + ".h5")).string();
+  const std::string diag = out.substr(0, out.size() - 3) + ".diagnostic.h5";
+  const std::string log = out + ".log";
+  const int status = std::system((std::string(PERCOLA_BIN_DIR) + "/percola-prepare --quiet --lx 8 --lz 6 --height 10 "
+                                  "--dt-fraction 1 --out " + out + " > /dev/null 2> " + log).c_str());
+  EXPECT_NE(status, 0);
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_TRUE(fs::exists(diag));
+  std::string text;
+  {
+    FILE* f = std::fopen(log.c_str(), "r");
+    char buf[4096];
+    while (f && std::fgets(buf, sizeof buf, f)) text += buf;
+    if (f) std::fclose(f);
+  }
+  EXPECT_NE(text.find("timestep"), std::string::npos) << text;
+  EXPECT_NE(text.find("step "), std::string::npos) << text;
+  fs::remove(diag);
+  fs::remove(log);
+}
+
+}  // namespace
+}  // namespace percola
