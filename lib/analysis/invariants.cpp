@@ -41,30 +41,10 @@ std::string where(const System& s, std::size_t k) {
 }  // namespace
 
 void InvariantGuard::check(const System& s, bool force) {
-  if (!force && s.step_count - last_check_ < o_.every) return;
-  last_check_ = s.step_count;
   const auto& p = s.particles;
-  const std::string at = " at step " + std::to_string(s.step_count) + " (t = " + std::to_string(s.time) + " s)";
-  // Finite state.
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    const double v[] = {p.x[k], p.y[k], p.z[k], p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k], p.fx[k], p.fy[k], p.fz[k]};
-    for (double x : v)
-      if (!std::isfinite(x))
-        throw InvariantViolation("non-finite state of " + where(s, k) + at +
-                                 "; likely cause: the timestep is too large for the contact stiffness (lower --dt-fraction)");
-  }
-  if (!std::isfinite(s.top.y) || !std::isfinite(s.top.vy))
-    throw InvariantViolation("non-finite top-wall state" + at + "; likely cause: the timestep is too large");
-  // No escape from the gap.
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (!is_integrated(p.kind_of(k))) continue;
-    if (p.y[k] < s.box.y_bottom - p.radius[k] || p.y[k] > s.top.y + p.radius[k])
-      throw InvariantViolation(where(s, k) + " has left the gap between the walls (y_bottom " +
-                               std::to_string(s.box.y_bottom) + ", top " + std::to_string(s.top.y) + " m)" + at +
-                               "; likely cause: it tunnelled through a wall plane (timestep too large for its speed)");
-  }
-  // No tunnelling: the overlap bound.
-  if (s.stats.last_max_overlap_ratio > bound_) {
+  auto at = [&] { return " at step " + std::to_string(s.step_count) + " (t = " + std::to_string(s.time) + " s)"; };
+  // The overlap bound every step: the force loop already keeps the largest ratio.
+  if (s.stats.last_max_overlap_ratio > bound_ || !std::isfinite(s.stats.last_max_overlap_ratio)) {
     // Find the worst pair to name it.
     const auto& P = s.pairs();
     double worst = 0;
@@ -78,9 +58,29 @@ void InvariantGuard::check(const System& s, bool force) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "overlap %.3g of the smaller radius exceeds the bound %.3g", s.stats.last_max_overlap_ratio, bound_);
     std::string who = worst > 0 ? " between " + where(s, a) + " and " + where(s, b) : " at a wall plane";
-    throw InvariantViolation(std::string(buf) + who + at +
+    throw InvariantViolation(std::string(buf) + who + at() +
                              "; likely causes: a timestep too large for the stiffness, or an overburden pressure too "
                              "large for the particles' Young's modulus (raise --overlap-bound only if the physics demands it)");
+  }
+  if (!force && s.step_count - last_check_ < o_.every) return;
+  last_check_ = s.step_count;
+  // Finite state.
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double v[] = {p.x[k], p.y[k], p.z[k], p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k], p.fx[k], p.fy[k], p.fz[k]};
+    for (double x : v)
+      if (!std::isfinite(x))
+        throw InvariantViolation("non-finite state of " + where(s, k) + at() +
+                                 "; likely cause: the timestep is too large for the contact stiffness (lower --dt-fraction)");
+  }
+  if (!std::isfinite(s.top.y) || !std::isfinite(s.top.vy))
+    throw InvariantViolation("non-finite top-wall state" + at() + "; likely cause: the timestep is too large");
+  // No escape from the gap.
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (!is_integrated(p.kind_of(k))) continue;
+    if (p.y[k] < s.box.y_bottom - p.radius[k] || p.y[k] > s.top.y + p.radius[k])
+      throw InvariantViolation(where(s, k) + " has left the gap between the walls (y_bottom " +
+                               std::to_string(s.box.y_bottom) + ", top " + std::to_string(s.top.y) + " m)" + at() +
+                               "; likely cause: it tunnelled through a wall plane (timestep too large for its speed)");
   }
   // Energy sanity in an undriven scene.
   if (o_.check_energy) {
@@ -91,7 +91,7 @@ void InvariantGuard::check(const System& s, bool force) {
     if (!have_energy_ || e < lowest_energy_) lowest_energy_ = e, have_energy_ = true;
     if (e - lowest_energy_ > o_.energy_tolerance * energy_scale_)
       throw InvariantViolation("the total energy of an undriven scene grew by " + std::to_string((e - lowest_energy_) / energy_scale_) +
-                               " N m g d" + at + "; likely cause: the timestep is too large for the contact stiffness");
+                               " N m g d" + at() + "; likely cause: the timestep is too large for the contact stiffness");
   }
 }
 
