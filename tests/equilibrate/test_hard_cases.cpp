@@ -100,4 +100,51 @@ TEST(HardCases, ParticlesOnPeriodicBoundariesAndWallPlanes) {
   EXPECT_LT(s.particles.vy[5], 0);
 }
 
+// Row 4: a fine resting in a three-sphere throat 5 % narrower than itself while the throat
+// slowly opens (its spheres move apart at 1 mm/s, as in a slowly sheared bed): it waits
+// until the constriction reaches its own diameter, and never passes earlier than the
+// Hertz deformation under its weight allows (nanometres, here under 1 % of the opening
+// time).
+TEST(HardCases, FineWaitsUntilTheThroatOpens) {
+  const double d = 0.005, rb = d / 2, df = d / 10, rf = df / 2;
+  System s = test::empty_system(8 * d, 8 * d, 8 * d, 0.8, 0.5);
+  s.params.gravity = 9.81;
+  const double cx = 4 * d, cz = 4 * d, y0 = 4 * d;
+  const double constriction = 0.95 * df;            // 2 (s / sqrt(3) - rb)
+  const double radial0 = rb + 0.5 * constriction;   // centroid-to-centre distance
+  for (int k = 0; k < 3; ++k) {
+    const double a = 2 * M_PI * k / 3;
+    s.particles.add(k, Kind::BottomWall, rb, test::sphere_mass(rb), cx + radial0 * std::cos(a), y0,
+                    cz + radial0 * std::sin(a));
+  }
+  const double h0 = std::sqrt((rb + rf) * (rb + rf) - radial0 * radial0);
+  s.particles.add(3, Kind::Fine, rf, test::sphere_mass(rf), cx, y0 + h0, cz);
+  s.set_timestep_fraction(0.2);
+  s.initialise();
+  const double speed = 1e-3;                          // m/s, radially outward
+  const double t_open = (rb + rf - radial0) / speed;  // constriction = d_f
+  InvariantGuard guard(s, {0, false, 0, 50});
+  double t_pass = -1;
+  const double t_settle = 0.002;  // the fine settles into the pocket first
+  while (s.time < t_settle + 2 * t_open) {
+    const bool opening = s.time >= t_settle;
+    for (int k = 0; k < 3; ++k) {
+      const double a = 2 * M_PI * k / 3;
+      const double v = opening ? speed : 0;
+      s.particles.vx[k] = v * std::cos(a), s.particles.vz[k] = v * std::sin(a);
+      s.particles.x[k] += s.particles.vx[k] * s.params.dt, s.particles.z[k] += s.particles.vz[k] * s.params.dt;
+    }
+    s.step();
+    guard.check(s);
+    if (s.particles.y[3] < y0) {
+      t_pass = s.time - t_settle;
+      break;
+    }
+  }
+  std::printf("throat 5 %% narrower than the fine: opens to d_f after %.4f s, the fine passes after %.4f s\n", t_open, t_pass);
+  ASSERT_GT(t_pass, 0) << "the fine never passed";
+  EXPECT_GT(t_pass, 0.99 * t_open) << "the fine passed a throat narrower than itself";
+  EXPECT_LT(t_pass, 1.5 * t_open) << "the fine stayed after the throat had opened";
+}
+
 }  // namespace
