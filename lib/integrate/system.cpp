@@ -3,11 +3,14 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "core/error.hpp"
 #include "neighbour/neighbour_search.hpp"
+#include "neighbour/simd.hpp"
 
 namespace percola {
 
@@ -18,11 +21,22 @@ void PlaneContacts::resize(std::size_t n) {
   top_touching.resize(n, 0);
 }
 
-void System::initialise(bool evaluate_forces) {
+void System::derive_laws() {
   laws_.assign(kNumKinds * kNumKinds, ContactLaw{});
+  pair_laws_.assign(kNumKinds * kNumKinds, PairLaw{});
   for (int a = 0; a < kNumKinds; ++a)
-    for (int b = 0; b < kNumKinds; ++b)
-      laws_[a * kNumKinds + b] = material.law(Kind(a), Kind(b));
+    for (int b = 0; b < kNumKinds; ++b) {
+      const ContactLaw L = material.law(Kind(a), Kind(b));
+      laws_[a * kNumKinds + b] = L;
+      // The factors of hertz_mindlin()'s stiffnesses and dampings, for the pair kernel.
+      const double ratio = L.youngs_star > 0 ? std::sqrt(4.0 * L.shear_star / L.youngs_star) : 0.0;
+      pair_laws_[a * kNumKinds + b] = {(4.0 / 3.0) * L.youngs_star, 2.0 * L.youngs_star,
+                                       8.0 * L.shear_star, L.damping, L.friction, ratio};
+    }
+}
+
+void System::initialise(bool evaluate_forces) {
+  derive_laws();
   planes_.resize(particles.size());
   if (params.dt <= 0) set_timestep_fraction(params.dt_fraction);
   if (params.skin <= 0) params.skin = 0.2 * box.d;
@@ -91,10 +105,11 @@ void System::build_from(const std::vector<double>& xb, const std::vector<double>
                         const std::vector<double>& zb) {
   NeighbourGeometry g{box.Lx, box.Lz, params.skin,
                       top.mass > 0 ? top.mass : std::numeric_limits<double>::infinity()};
-  build_pair_list(xb, yb, zb, particles, g, pairs_);
+  build_pair_list(xb, yb, zb, particles, g, pairs_, search_, params.threads);
   build_x_ = xb;
   build_y_ = yb;
   build_z_ = zb;
+  built_ids_ = particles.id;
   ++stats.neighbour_builds;
 }
 
@@ -155,22 +170,62 @@ std::vector<HistoryEntry> System::contact_histories() const {
 }
 
 void System::rebuild_neighbours() {
-  // Histories travel by particle ids, so a rebuild never loses or mixes them up.
-  std::vector<HistoryEntry> old;
-  const auto& p = particles;
-  for (std::size_t q = 0; q < pairs_.size(); ++q)
-    if (pairs_.touching[q])
-      old.push_back({p.id[pairs_.i[q]], p.id[pairs_.j[q]], {pairs_.xi_x[q], pairs_.xi_y[q], pairs_.xi_z[q]}});
+  // Histories travel with the particles, so a rebuild never loses or mixes them up. While
+  // the particles are those of the last build (the same ids at the same indices, perhaps
+  // with more appended) a contact is found by its indices; otherwise by its ids.
+  const auto& ids = particles.id;
+  const bool same = built_ids_.size() <= ids.size() &&
+                    std::equal(built_ids_.begin(), built_ids_.end(), ids.begin());
+  std::vector<HistoryEntry> by_id;
+  if (!same) {
+    for (std::size_t q = 0; q < pairs_.size(); ++q)
+      if (pairs_.touching[q] && pairs_.i[q] < built_ids_.size() && pairs_.j[q] < built_ids_.size())
+        by_id.push_back({built_ids_[pairs_.i[q]], built_ids_[pairs_.j[q]],
+                         {pairs_.xi_x[q], pairs_.xi_y[q], pairs_.xi_z[q]}});
+  }
+  std::swap(pairs_, old_pairs_);
   wrap_positions();
   build_from(particles.x, particles.y, particles.z);
-  attach_histories(particles, pairs_, canonical(std::move(old)));
+  if (same) {
+    transfer_histories();
+  } else {
+    attach_histories(particles, pairs_, canonical(std::move(by_id)));
+  }
+}
+
+void System::transfer_histories() {
+  // The previous list's contacts grouped by their first particle (counting sort), then
+  // each new pair looks among the few contacts of its first particle. Both lists have
+  // i < j, so a history is copied as it is.
+  const PairTable& O = old_pairs_;
+  const std::size_t n = particles.size();
+  old_head_.assign(n + 1, 0);
+  for (std::size_t q = 0; q < O.size(); ++q)
+    if (O.touching[q]) ++old_head_[O.i[q] + 1];
+  for (std::size_t k = 0; k < n; ++k) old_head_[k + 1] += old_head_[k];
+  old_fill_.assign(old_head_.begin(), old_head_.end() - 1);
+  old_index_.resize(old_head_[n]);
+  for (std::size_t q = 0; q < O.size(); ++q)
+    if (O.touching[q]) old_index_[old_fill_[O.i[q]]++] = std::uint32_t(q);
+  if (old_head_[n] == 0) return;
+  PairTable& P = pairs_;
+  const std::size_t npairs = P.size();
+#pragma omp parallel for num_threads(params.threads) schedule(static)
+  for (std::size_t q = 0; q < npairs; ++q) {
+    const std::uint32_t a = P.i[q], b = P.j[q];
+    for (std::uint32_t e = old_head_[a]; e < old_head_[a + 1]; ++e) {
+      const std::uint32_t qo = old_index_[e];
+      if (O.j[qo] != b) continue;
+      P.xi_x[q] = O.xi_x[qo], P.xi_y[q] = O.xi_y[qo], P.xi_z[q] = O.xi_z[qo];
+      P.touching[q] = 1;
+      break;
+    }
+  }
 }
 
 void System::restore_neighbour_state(std::vector<double> xb, std::vector<double> yb,
                                      std::vector<double> zb, const std::vector<HistoryEntry>& h) {
-  laws_.assign(kNumKinds * kNumKinds, ContactLaw{});
-  for (int a = 0; a < kNumKinds; ++a)
-    for (int b = 0; b < kNumKinds; ++b) laws_[a * kNumKinds + b] = material.law(Kind(a), Kind(b));
+  derive_laws();
   planes_.resize(particles.size());
   std::vector<HistoryEntry> pair_h;
   const auto index = particles.index_of_ids();
@@ -214,74 +269,278 @@ void System::teleport(std::size_t k, double x, double y, double z, double vx, do
   rebuild_neighbours();
 }
 
-bool System::needs_rebuild() const {
-  const auto& p = particles;
-  const std::size_t n = p.size();
-  if (build_x_.size() != n) return true;
-  const double limit2 = 0.25 * params.skin * params.skin;
-  double worst = 0;
-#pragma omp parallel for num_threads(params.threads) schedule(static) reduction(max : worst)
-  for (std::size_t k = 0; k < n; ++k) {
-    const double dx = p.x[k] - build_x_[k], dy = p.y[k] - build_y_[k], dz = p.z[k] - build_z_[k];
-    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+namespace {
+
+// The pair kernel. The contact law is evaluated on whole vectors of kVec pairs (GCC vector
+// extensions: the operations of scalar code, kVec pairs at a time, no branches). Each
+// vector's particles are loaded from the packed copies in cell order (one or two cache
+// lines per particle) and transposed into lanes; a thread's last vector is padded with a
+// pair that cannot touch, so every pair goes through the same vector code wherever a
+// thread's range begins: 1 and 2 threads stay bit-identical. The law is that of
+// hertz_mindlin() for a sphere pair, with the same formulas, rearranged where that saves a
+// square root or a division (one reciprocal for the unit normals, gamma_t from gamma_n and
+// sqrt(S_t / S_n), a per-law constant), so it differs from it by rounding only (IEEE
+// operations, no -ffast-math); pairs out of contact get zero force and zero history.
+using namespace simd;
+
+// Four consecutive doubles of each lane's record (at `offset` doubles into a record of
+// `stride` doubles), as four vectors.
+inline void load_columns(const double* base, std::size_t stride, const std::uint32_t* slot,
+                         vdouble& c0, vdouble& c1, vdouble& c2, vdouble& c3) {
+#if defined(__AVX__)
+  c0 = vload(base + stride * slot[0]), c1 = vload(base + stride * slot[1]);
+  c2 = vload(base + stride * slot[2]), c3 = vload(base + stride * slot[3]);
+  transpose(c0, c1, c2, c3);
+#else
+  for (int l = 0; l < kVec; ++l) {
+    const double* r = base + stride * slot[l];
+    c0[l] = r[0], c1[l] = r[1], c2[l] = r[2], c3[l] = r[3];
   }
-  return worst > limit2;
+#endif
 }
 
-void System::compute_forces() {
+struct PairIn {
+  vdouble dx, dy, dz, vx, vy, vz, sx, sy, sz, reach, rmin, rstar, mstar;
+  vdouble kn, sn, kt, damping, mu, gamma_ratio, xx, xy, xz;
+};
+struct PairOut {
+  vdouble xx, xy, xz, fx, fy, fz, cx, cy, cz, overlap;
+  vmask touch;
+};
+
+template <bool Improved>
+[[gnu::always_inline]] inline PairOut contact_law(const PairIn& in, double dt) {
+  const vdouble zero = vsplat(0.0);
+  const vdouble dx = in.dx, dy = in.dy, dz = in.dz, vx = in.vx, vy = in.vy, vz = in.vz;
+  const vdouble sx = in.sx, sy = in.sy, sz = in.sz, reach = in.reach;
+  const vdouble r2 = dx * dx + dy * dy + dz * dz;
+  const vmask touch = r2 < reach * reach;
+  const vdouble dist = vsqrt(r2);
+  const vdouble inv_dist = vsplat(1.0) / dist;
+  const vdouble nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
+  const vdouble overlap = reach - dist;
+  const vdouble ov = vselect(touch, overlap, zero);  // keeps the lanes out of contact finite
+  const vdouble sqrt_rd = vsqrt(in.rstar * ov);
+  const vdouble sn = in.sn * sqrt_rd;
+  const vdouble kn = in.kn * sqrt_rd;
+  const vdouble kt = in.kt * sqrt_rd;  // = S_t
+  const vdouble gamma_n = in.damping * vsqrt(sn * in.mstar);
+  const vdouble gamma_t = gamma_n * in.gamma_ratio;  // damping sqrt(S_t m*)
+  const vdouble vn = vx * nx + vy * ny + vz * nz;
+  const vdouble fn = kn * ov - gamma_n * vn;
+  vdouble xx = in.xx, xy = in.xy, xz = in.xz;
+  vdouble vtx, vty, vtz;
+  if constexpr (Improved) {
+    const vdouble hdt = vsplat(0.5 * dt), vdt = vsplat(dt);
+    const vdouble hx0 = dx - hdt * vx, hy0 = dy - hdt * vy, hz0 = dz - hdt * vz;
+    const vdouble inv_hl = vsplat(1.0) / vsqrt(hx0 * hx0 + hy0 * hy0 + hz0 * hz0);
+    const vdouble hx = hx0 * inv_hl, hy = hy0 * inv_hl, hz = hz0 * inv_hl;
+    const vdouble rx = vx - (sy * hz - sz * hy), ry = vy - (sz * hx - sx * hz),
+                  rz = vz - (sx * hy - sy * hx);
+    const vdouble vrh = rx * hx + ry * hy + rz * hz;
+    const vdouble thx = rx - vrh * hx, thy = ry - vrh * hy, thz = rz - vrh * hz;
+    const vdouble xh = xx * hx + xy * hy + xz * hz;
+    xx = xx - xh * hx + thx * vdt, xy = xy - xh * hy + thy * vdt, xz = xz - xh * hz + thz * vdt;
+    const vdouble xn = xx * nx + xy * ny + xz * nz;
+    xx = xx - xn * nx, xy = xy - xn * ny, xz = xz - xn * nz;
+    const vdouble vtn = thx * nx + thy * ny + thz * nz;
+    vtx = thx - vtn * nx, vty = thy - vtn * ny, vtz = thz - vtn * nz;
+  } else {
+    const vdouble vdt = vsplat(dt);
+    const vdouble rx = vx - (sy * nz - sz * ny), ry = vy - (sz * nx - sx * nz),
+                  rz = vz - (sx * ny - sy * nx);
+    const vdouble vrn = rx * nx + ry * ny + rz * nz;
+    vtx = rx - vrn * nx, vty = ry - vrn * ny, vtz = rz - vrn * nz;
+    xx = xx + vtx * vdt, xy = xy + vty * vdt, xz = xz + vtz * vdt;
+    const vdouble xn = xx * nx + xy * ny + xz * nz;
+    xx = xx - xn * nx, xy = xy - xn * ny, xz = xz - xn * nz;
+  }
+  // Coulomb test on the spring alone; no damping while sliding. Both outcomes, then a
+  // choice of values.
+  const vdouble mkt = -kt;
+  vdouble ftx = mkt * xx, fty = mkt * xy, ftz = mkt * xz;
+  const vdouble spring2 = ftx * ftx + fty * fty + ftz * ftz;
+  const vdouble limit = in.mu * vabs(fn);
+  const vmask slide = spring2 > limit * limit;
+  const vdouble scale = limit / vsqrt(vselect(slide, spring2, vsplat(1.0)));
+  const vdouble sxx = xx * scale, sxy = xy * scale, sxz = xz * scale;
+  const vdouble slx = mkt * sxx, sly = mkt * sxy, slz = mkt * sxz;
+  const vdouble stx = ftx - gamma_t * vtx, sty = fty - gamma_t * vty, stz = ftz - gamma_t * vtz;
+  xx = vselect(slide, sxx, xx), xy = vselect(slide, sxy, xy), xz = vselect(slide, sxz, xz);
+  ftx = vselect(slide, slx, stx), fty = vselect(slide, sly, sty), ftz = vselect(slide, slz, stz);
+  PairOut out;
+  out.touch = touch;
+  out.xx = vselect(touch, xx, zero), out.xy = vselect(touch, xy, zero), out.xz = vselect(touch, xz, zero);
+  out.fx = vselect(touch, fn * nx + ftx, zero);
+  out.fy = vselect(touch, fn * ny + fty, zero);
+  out.fz = vselect(touch, fn * nz + ftz, zero);
+  out.cx = vselect(touch, ny * ftz - nz * fty, zero);
+  out.cy = vselect(touch, nz * ftx - nx * ftz, zero);
+  out.cz = vselect(touch, nx * fty - ny * ftx, zero);
+  out.overlap = vselect(touch, overlap, zero);
+  return out;
+}
+
+template <bool Improved, class Law, class Position, class Motion>
+void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint32_t dummy,
+                 const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio) {
+  static_assert(sizeof(Position) == 4 * sizeof(double) && sizeof(Motion) == 8 * sizeof(double));
+  const double* pos_base = &pos[0].x;
+  const double* mot_base = &mot[0].vx;
+  vdouble worst = vsplat(0.0);
+  for (std::size_t q = q0; q < q1; q += kVec) {
+    const int lanes = q1 - q < std::size_t(kVec) ? int(q1 - q) : kVec;
+    const bool full = lanes == kVec;
+    std::uint32_t sa[kVec], sb[kVec];
+    PairIn in;
+    if (full) {
+      std::memcpy(sa, P.slot_i.data() + q, sizeof sa);
+      std::memcpy(sb, P.slot_j.data() + q, sizeof sb);
+      const vdouble shx = vload(P.shift_x.data() + q), shz = vload(P.shift_z.data() + q);
+      in.rstar = vload(P.radius_star.data() + q), in.mstar = vload(P.mass_star.data() + q);
+      in.xx = vload(P.xi_x.data() + q), in.xy = vload(P.xi_y.data() + q), in.xz = vload(P.xi_z.data() + q);
+      in.dx = shx, in.dz = shz;
+    } else {
+      // The padding lanes: two particles one metre apart, of radius 0.
+      in.dx = in.dz = in.rstar = in.mstar = in.xx = in.xy = in.xz = vsplat(0.0);
+      for (int l = 0; l < kVec; ++l) {
+        const bool real = l < lanes;
+        sa[l] = real ? P.slot_i[q + l] : dummy;
+        sb[l] = real ? P.slot_j[q + l] : dummy + 1;
+        if (!real) continue;
+        in.dx[l] = P.shift_x[q + l], in.dz[l] = P.shift_z[q + l];
+        in.rstar[l] = P.radius_star[q + l], in.mstar[l] = P.mass_star[q + l];
+        in.xx[l] = P.xi_x[q + l], in.xy[l] = P.xi_y[q + l], in.xz[l] = P.xi_z[q + l];
+      }
+    }
+    // Law constants: one law for the whole vector (the common case) or lane by lane.
+    std::uint8_t lw[kVec];
+    for (int l = 0; l < kVec; ++l) lw[l] = l < lanes ? P.law[q + l] : P.law[q];
+    bool uniform = true;
+    for (int l = 1; l < kVec; ++l) uniform = uniform && lw[l] == lw[0];
+    if (uniform) {
+      const Law& L = laws[lw[0]];
+      in.kn = vsplat(L.kn), in.sn = vsplat(L.sn), in.kt = vsplat(L.kt);
+      in.damping = vsplat(L.damping), in.mu = vsplat(L.friction), in.gamma_ratio = vsplat(L.gamma_ratio);
+    } else {
+      alignas(64) double kn[kVec], sn[kVec], kt[kVec], damping[kVec], mu[kVec], gr[kVec];
+      for (int l = 0; l < kVec; ++l) {
+        const Law& L = laws[lw[l]];
+        kn[l] = L.kn, sn[l] = L.sn, kt[l] = L.kt, damping[l] = L.damping, mu[l] = L.friction;
+        gr[l] = L.gamma_ratio;
+      }
+      in.kn = vload(kn), in.sn = vload(sn), in.kt = vload(kt), in.damping = vload(damping), in.mu = vload(mu);
+      in.gamma_ratio = vload(gr);
+    }
+    vdouble xa, ya, za, ra, xb, yb, zb, rb;
+    load_columns(pos_base, 4, sa, xa, ya, za, ra);
+    load_columns(pos_base, 4, sb, xb, yb, zb, rb);
+    vdouble vxa, vya, vza, unused, vxb, vyb, vzb;
+    load_columns(mot_base, 8, sa, vxa, vya, vza, unused);
+    load_columns(mot_base, 8, sb, vxb, vyb, vzb, unused);
+    vdouble wxa, wya, wza, wxb, wyb, wzb;
+    load_columns(mot_base + 4, 8, sa, wxa, wya, wza, unused);
+    load_columns(mot_base + 4, 8, sb, wxb, wyb, wzb, unused);
+    in.dx = xa - xb + in.dx;
+    in.dy = ya - yb;
+    in.dz = za - zb + in.dz;
+    in.vx = vxa - vxb, in.vy = vya - vyb, in.vz = vza - vzb;
+    in.sx = ra * wxa + rb * wxb, in.sy = ra * wya + rb * wyb, in.sz = ra * wza + rb * wzb;
+    in.reach = ra + rb;
+    in.rmin = vselect(rb < ra, rb, ra);  // std::min(ra, rb)
+    const PairOut out = contact_law<Improved>(in, dt);
+    // The largest overlap ratio: a division only where a lane may beat the largest so
+    // far (the margin covers the rounding of the product), so the result is that of
+    // dividing every lane.
+    if (bits(out.overlap > worst * in.rmin * vsplat(1.0 - 1e-12)) != 0) {
+      const vdouble ratio = out.overlap / in.rmin;
+      worst = vselect(ratio > worst, ratio, worst);
+    }
+    if (full) {
+      vstore(P.xi_x.data() + q, out.xx), vstore(P.xi_y.data() + q, out.xy), vstore(P.xi_z.data() + q, out.xz);
+#if defined(__AVX__)
+      vdouble r0 = out.fx, r1 = out.fy, r2 = out.fz, r3 = out.cx;
+      transpose(r0, r1, r2, r3);
+      vdouble u0 = out.cy, u1 = out.cz, u2 = vsplat(0.0), u3 = vsplat(0.0);
+      transpose(u0, u1, u2, u3);
+      PairForce* F = P.force.data() + q;
+      vstore(&F[0].fx, r0), vstore(&F[1].fx, r1), vstore(&F[2].fx, r2), vstore(&F[3].fx, r3);
+      vstore(&F[0].cy, u0), vstore(&F[1].cy, u1), vstore(&F[2].cy, u2), vstore(&F[3].cy, u3);
+#else
+      for (int l = 0; l < kVec; ++l)
+        P.force[q + l] = {out.fx[l], out.fy[l], out.fz[l], out.cx[l], out.cy[l], out.cz[l], 0, 0};
+#endif
+    } else {
+      for (int l = 0; l < lanes; ++l) {
+        P.xi_x[q + l] = out.xx[l], P.xi_y[q + l] = out.xy[l], P.xi_z[q + l] = out.xz[l];
+        P.force[q + l] = {out.fx[l], out.fy[l], out.fz[l], out.cx[l], out.cy[l], out.cz[l], 0, 0};
+      }
+    }
+    for (int l = 0; l < lanes; ++l) P.touching[q + l] = out.touch[l] != 0;
+  }
+  for (int l = 0; l < kVec; ++l) max_ratio = std::max(max_ratio, worst[l]);
+}
+
+constexpr double kPairSign[2] = {1.0, -1.0};
+
+
+}  // namespace
+
+void System::compute_forces() { evaluate_forces(false, true); }
+
+void System::size_packed_storage() {
+  const std::size_t nslots = pairs_.order.size();
+  if (packed_position_.size() != nslots + 2) {
+    packed_position_.resize(nslots + 2);
+    packed_motion_.resize(nslots + 2);
+    packed_position_[nslots] = {1.0, 0.0, 0.0, 0.0};  // the padding pair: 1 m apart
+    packed_position_[nslots + 1] = {0.0, 0.0, 0.0, 0.0};
+  }
+}
+
+void System::evaluate_forces(bool kick, bool pack) {
   auto& p = particles;
   const std::size_t n = p.size();
   const double dt = params.dt;
   const Integrator scheme = params.integrator;
   const int threads = params.threads;
+  const double half = 0.5 * dt;
   auto& P = pairs_;
   const std::size_t npairs = P.size();
+  const std::size_t nslots = P.order.size();
+  if (nslots != n)
+    throw Error("the neighbour list is out of date: " + std::to_string(n) + " particles, " +
+                std::to_string(nslots) + " in the list (call initialise() after adding particles)");
+  size_packed_storage();
   double max_ratio = 0;
+  double max_pair_ratio = 0;
 
-#pragma omp parallel num_threads(threads)
+  // Static partitions: each thread packs, computes and gathers roughly the same region of
+  // the bed (cell order), so its data stay in its own core's cache. No result depends on
+  // which thread computes what.
+#pragma omp parallel num_threads(threads) reduction(max : max_pair_ratio)
   {
-#pragma omp for schedule(static) reduction(max : max_ratio)
-    for (std::size_t q = 0; q < npairs; ++q) {
-      const std::uint32_t a = P.i[q], b = P.j[q];
-      const double dx = p.x[a] - p.x[b] + P.shift_x[q];
-      const double dy = p.y[a] - p.y[b];
-      const double dz = p.z[a] - p.z[b] + P.shift_z[q];
-      const double reach = p.radius[a] + p.radius[b];
-      const double r2 = dx * dx + dy * dy + dz * dz;
-      if (r2 >= reach * reach) {
-        P.touching[q] = 0;
-        P.xi_x[q] = P.xi_y[q] = P.xi_z[q] = 0;
-        P.f_x[q] = P.f_y[q] = P.f_z[q] = 0;
-        P.c_x[q] = P.c_y[q] = P.c_z[q] = 0;
-        continue;
+    if (pack) {
+#pragma omp for schedule(static)
+      for (std::size_t s = 0; s < nslots; ++s) {
+        const std::uint32_t k = P.order[s];
+        packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
+        packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
       }
-      const double dist = std::sqrt(r2);
-      ContactInput c;
-      c.normal = {dx / dist, dy / dist, dz / dist};
-      c.overlap = reach - dist;
-      c.velocity = {p.vx[a] - p.vx[b], p.vy[a] - p.vy[b], p.vz[a] - p.vz[b]};
-      c.spin = {p.radius[a] * p.wx[a] + p.radius[b] * p.wx[b],
-                p.radius[a] * p.wy[a] + p.radius[b] * p.wy[b],
-                p.radius[a] * p.wz[a] + p.radius[b] * p.wz[b]};
-      if (scheme == Integrator::Improved) {
-        const double hx = dx - 0.5 * dt * c.velocity.x, hy = dy - 0.5 * dt * c.velocity.y,
-                     hz = dz - 0.5 * dt * c.velocity.z;
-        const double hl = std::sqrt(hx * hx + hy * hy + hz * hz);
-        c.half_normal = {hx / hl, hy / hl, hz / hl};
-      } else {
-        c.half_normal = c.normal;
-      }
-      c.radius_star = P.radius_star[q];
-      c.mass_star = P.mass_star[q];
-      Vec3d xi{P.xi_x[q], P.xi_y[q], P.xi_z[q]};
-      const ContactOutput out = hertz_mindlin(c, laws_[P.law[q]], dt, scheme, xi);
-      P.xi_x[q] = xi.x, P.xi_y[q] = xi.y, P.xi_z[q] = xi.z;
-      P.touching[q] = 1;
-      P.f_x[q] = out.force.x, P.f_y[q] = out.force.y, P.f_z[q] = out.force.z;
-      P.c_x[q] = out.normal_x_tangential.x, P.c_y[q] = out.normal_x_tangential.y,
-      P.c_z[q] = out.normal_x_tangential.z;
-      max_ratio = std::max(max_ratio, c.overlap / std::min(p.radius[a], p.radius[b]));
     }
+    {
+      // Pair forces: each thread a contiguous range of pairs (each pair is independent).
+      const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+      const std::size_t q0 = npairs * t / T, q1 = npairs * (t + 1) / T;
+      const auto dummy = std::uint32_t(nslots);
+      if (scheme == Integrator::Improved)
+        pair_forces<true>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
+                          dt, q0, q1, max_pair_ratio);
+      else
+        pair_forces<false>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
+                           dt, q0, q1, max_pair_ratio);
+    }
+#pragma omp barrier
 
     // Each particle adds its own pair slots in list order: deterministic for any
     // number of threads. Then planes, gravity and the stabilising force.
@@ -289,20 +548,22 @@ void System::compute_forces() {
     const double kgd = params.kappa * params.gamma_dot;
     const double y_bottom = box.y_bottom;
     const ContactLaw* laws = laws_.data();
+    // Particles in cell order (neighbours' pair slots lie close together); a particle's
+    // sum does not depend on the order in which particles are visited.
 #pragma omp for schedule(static) reduction(max : max_ratio)
-    for (std::size_t k = 0; k < n; ++k) {
+    for (std::size_t s = 0; s < n; ++s) {
+      const std::size_t k = P.order[s];
       const Kind kind = p.kind_of(k);
       double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
       const double r = p.radius[k];
       for (std::uint32_t e = P.offset[k]; e < P.offset[k + 1]; ++e) {
         const std::uint32_t code = P.gather[e];
-        const std::uint32_t q = code >> 1;
-        if (code & 1u) {
-          fx -= P.f_x[q], fy -= P.f_y[q], fz -= P.f_z[q];
-        } else {
-          fx += P.f_x[q], fy += P.f_y[q], fz += P.f_z[q];
-        }
-        tx -= r * P.c_x[q], ty -= r * P.c_y[q], tz -= r * P.c_z[q];
+        const PairForce& F = P.force[code >> 1];
+        // j gets the opposite force: adding -F is subtracting F, exactly; the sign from a
+        // table, since a branch on it would be mispredicted half the time.
+        const double sign = kPairSign[code & 1u];
+        fx += sign * F.fx, fy += sign * F.fy, fz += sign * F.fz;
+        tx -= r * F.cx, ty -= r * F.cy, tz -= r * F.cz;
       }
       if (is_integrated(kind)) {
         const double m = p.mass[k];
@@ -364,6 +625,13 @@ void System::compute_forces() {
       }
       p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
       p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;
+      if (kick && is_integrated(kind)) {
+        // The second half kick of the step, as in kick_drift().
+        const double im = half / p.mass[k];
+        const double ii = half / (0.4 * p.mass[k] * r * r);
+        p.vx[k] = p.vx[k] + fx * im, p.vy[k] = p.vy[k] + fy * im, p.vz[k] = p.vz[k] + fz * im;
+        p.wx[k] = p.wx[k] + tx * ii, p.wy[k] = p.wy[k] + ty * ii, p.wz[k] = p.wz[k] + tz * ii;
+      }
     }
   }
 
@@ -378,8 +646,99 @@ void System::compute_forces() {
     }
   }
   top.contact_fx = bx, top.contact_fy = by, top.contact_fz = bz;
+  max_ratio = std::max(max_ratio, max_pair_ratio);
   stats.last_max_overlap_ratio = max_ratio;
   stats.max_overlap_ratio = std::max(stats.max_overlap_ratio, max_ratio);
+}
+
+namespace {
+// The first half of a velocity-Verlet step for particles [k0, k1): integrated particles get
+// half a kick from their forces and drift a whole step; top-wall particles move with the
+// body (velocity `tv`, no spin); frozen ones stay. In vectors of kVec particles, the last
+// one padded, so that every particle goes through the same instructions wherever a
+// thread's range begins (a vectorised loop with a scalar remainder could round
+// differently in the two, e.g. where a multiply and an add are fused). Returns the largest
+// squared displacement since the neighbour build.
+double kick_drift(Particles& p, const double* bx, const double* by, const double* bz,
+                  std::size_t k0, std::size_t k1, double half, double dt, double tvx, double tvy,
+                  double tvz) {
+  double* const pos[3] = {p.x.data(), p.y.data(), p.z.data()};
+  double* const vel[3] = {p.vx.data(), p.vy.data(), p.vz.data()};
+  double* const spin[3] = {p.wx.data(), p.wy.data(), p.wz.data()};
+  const double* const force[3] = {p.fx.data(), p.fy.data(), p.fz.data()};
+  const double* const torque[3] = {p.tx.data(), p.ty.data(), p.tz.data()};
+  const double* const build[3] = {bx, by, bz};
+  const vdouble tv[3] = {vsplat(tvx), vsplat(tvy), vsplat(tvz)};
+  const vdouble vdt = vsplat(dt), vhalf = vsplat(half), zero = vsplat(0.0);
+  vdouble worst = zero;
+  for (std::size_t k = k0; k < k1; k += kVec) {
+    const int lanes = k1 - k < std::size_t(kVec) ? int(k1 - k) : kVec;
+    // Lanes beyond the range: a frozen particle of unit mass and radius at rest.
+    auto get = [&](const double* a, double pad) {
+      if (lanes == kVec) return vload(a + k);
+      vdouble v = vsplat(pad);
+      for (int l = 0; l < lanes; ++l) v[l] = a[k + l];
+      return v;
+    };
+    auto put = [&](double* a, vdouble v) {
+      if (lanes == kVec) return vstore(a + k, v);
+      for (int l = 0; l < lanes; ++l) a[k + l] = v[l];
+    };
+    vmask integrated = vmask{} , rigid = vmask{};
+    for (int l = 0; l < lanes; ++l) {
+      const Kind kind = p.kind_of(k + l);
+      integrated[l] = is_integrated(kind) ? -1 : 0;
+      rigid[l] = kind == Kind::TopWall ? -1 : 0;
+    }
+    const vdouble m = get(p.mass.data(), 1.0), r = get(p.radius.data(), 1.0);
+    const vdouble im = vhalf / m;
+    const vdouble ii = vhalf / (vsplat(0.4) * m * r * r);  // Particles::inertia
+    vdouble d2 = zero;
+    for (int c = 0; c < 3; ++c) {
+      const vdouble x = get(pos[c], 0.0), v = get(vel[c], 0.0), w = get(spin[c], 0.0);
+      const vdouble nv = v + get(force[c], 0.0) * im;
+      const vdouble nw = w + get(torque[c], 0.0) * ii;
+      const vdouble xi = x + nv * vdt, xr = x + tv[c] * vdt;
+      const vdouble nx = vselect(integrated, xi, vselect(rigid, xr, x));
+      put(pos[c], nx);
+      put(vel[c], vselect(integrated, nv, vselect(rigid, tv[c], v)));
+      put(spin[c], vselect(integrated, nw, vselect(rigid, zero, w)));
+      const vdouble dx = nx - get(build[c], 0.0);
+      d2 = d2 + dx * dx;
+    }
+    worst = vselect(d2 > worst, d2, worst);
+  }
+  double out = 0;
+  for (int l = 0; l < kVec; ++l) out = std::max(out, worst[l]);
+  return out;
+}
+}  // namespace
+
+double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt) {
+  auto& p = particles;
+  const std::uint32_t* order = pairs_.order.data();
+  const double tvx = top.vx, tvy = top.vy, tvz = top.vz;
+  double worst = 0;
+  for (std::size_t s = s0; s < s1; ++s) {
+    const std::uint32_t k = order[s];
+    const Kind kind = p.kind_of(k);
+    if (is_integrated(kind)) {
+      const double im = half / p.mass[k];
+      const double ii = half / (0.4 * p.mass[k] * p.radius[k] * p.radius[k]);  // Particles::inertia
+      p.vx[k] = p.vx[k] + p.fx[k] * im, p.vy[k] = p.vy[k] + p.fy[k] * im, p.vz[k] = p.vz[k] + p.fz[k] * im;
+      p.wx[k] = p.wx[k] + p.tx[k] * ii, p.wy[k] = p.wy[k] + p.ty[k] * ii, p.wz[k] = p.wz[k] + p.tz[k] * ii;
+      p.x[k] = p.x[k] + p.vx[k] * dt, p.y[k] = p.y[k] + p.vy[k] * dt, p.z[k] = p.z[k] + p.vz[k] * dt;
+    } else if (kind == Kind::TopWall) {
+      p.x[k] = p.x[k] + tvx * dt, p.y[k] = p.y[k] + tvy * dt, p.z[k] = p.z[k] + tvz * dt;
+      p.vx[k] = tvx, p.vy[k] = tvy, p.vz[k] = tvz;
+      p.wx[k] = p.wy[k] = p.wz[k] = 0;
+    }
+    packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
+    packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
+    const double dx = p.x[k] - build_x_[k], dy = p.y[k] - build_y_[k], dz = p.z[k] - build_z_[k];
+    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+  }
+  return worst;
 }
 
 void System::step() {
@@ -387,27 +746,13 @@ void System::step() {
   const std::size_t n = p.size();
   const double dt = params.dt, half = 0.5 * dt;
 
-  // Half kick of the integrated particles and the top wall (free in y and z), then
-  // (first half only) the drift.
-  auto half_kick = [&](bool drift) {
-#pragma omp parallel for num_threads(params.threads) schedule(static)
-    for (std::size_t k = 0; k < n; ++k) {
-      if (!is_integrated(p.kind_of(k))) continue;
-      const double im = half / p.mass[k];
-      const double ii = half / p.inertia(k);
-      p.vx[k] += p.fx[k] * im, p.vy[k] += p.fy[k] * im, p.vz[k] += p.fz[k] * im;
-      p.wx[k] += p.tx[k] * ii, p.wy[k] += p.ty[k] * ii, p.wz[k] += p.tz[k] * ii;
-      if (drift) p.x[k] += p.vx[k] * dt, p.y[k] += p.vy[k] * dt, p.z[k] += p.vz[k] * dt;
-    }
-    if (top.mass > 0) {
-      const double g = params.gravity;
-      if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
-      if (top.free_z) top.vz += top.contact_fz / top.mass * half;
-    }
-  };
-  half_kick(true);
-
-  // The top wall's x velocity is prescribed.
+  // The top wall (free in y and z): half a kick from the forces of the last evaluation;
+  // its x velocity is prescribed; then it moves a whole step.
+  if (top.mass > 0) {
+    const double g = params.gravity;
+    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
+    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
+  }
   switch (top.drive) {
     case WallDrive::Shear: top.vx = params.gamma_dot * gap(); break;
     case WallDrive::ConstantSpeed: top.vx = top.drive_speed; break;
@@ -416,15 +761,42 @@ void System::step() {
   top.y += top.vy * dt;
   top.x_offset += top.vx * dt;
   top.z_offset += top.vz * dt;
-  for (std::size_t k = 0; k < n; ++k) {
-    if (p.kind_of(k) != Kind::TopWall) continue;
-    p.x[k] += top.vx * dt, p.y[k] += top.vy * dt, p.z[k] += top.vz * dt;
-  }
-  sync_top_particles();
 
-  if (needs_rebuild()) rebuild_neighbours();
-  compute_forces();
-  half_kick(false);
+  // The particles' half kick and drift (the top wall's particles move with it), the
+  // largest displacement since the neighbour build and the packed copies for the pair
+  // kernel, in one pass in the list's cell order (so that each thread keeps to its own
+  // part of the bed for the whole step).
+  const bool list_current = build_x_.size() == n && pairs_.order.size() == n;
+  bool rebuild = !list_current;
+  if (list_current) {
+    size_packed_storage();
+    double worst = 0;
+    if (params.threads <= 1) {
+      worst = kick_and_pack(0, n, half, dt);
+    } else {
+#pragma omp parallel num_threads(params.threads) reduction(max : worst)
+      {
+        const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+        worst = kick_and_pack(n * t / T, n * (t + 1) / T, half, dt);
+      }
+    }
+    rebuild = worst > 0.25 * params.skin * params.skin;
+  } else {
+    // The list is out of date (particles were added): index order, no packing.
+    std::vector<double> none(n, 0.0);
+    kick_drift(p, none.data(), none.data(), none.data(), 0, n, half, dt, top.vx, top.vy, top.vz);
+  }
+  // A rebuild when some particle has moved half the skin.
+  if (rebuild) rebuild_neighbours();
+
+  // Forces, then the second half kick of the particles (inside the same pass) and of the
+  // top wall, whose particles follow it.
+  evaluate_forces(true, rebuild);
+  if (top.mass > 0) {
+    const double g = params.gravity;
+    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
+    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
+  }
   sync_top_particles();
   time += dt;
   ++step_count;

@@ -10,6 +10,7 @@
 #include "contact/hertz_mindlin.hpp"
 #include "core/material.hpp"
 #include "core/particles.hpp"
+#include "neighbour/neighbour_search.hpp"
 #include "neighbour/pair_table.hpp"
 
 namespace percola {
@@ -129,16 +130,53 @@ class System {
 
  private:
   void rebuild_neighbours();
-  bool needs_rebuild() const;
+  // Forces from the current state; with `kick`, also the second half kick of the
+  // integrated particles (step()). Without `pack`, the packed copies of the particles are
+  // taken as current (step() writes them in its first half).
+  void evaluate_forces(bool kick, bool pack);
+  // The first half of step() for the slots [s0, s1) of the pair list's order: half kick and
+  // drift, the top wall's particles moved with it, the packed copies written; returns the
+  // largest squared displacement since the neighbour build.
+  double kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt);
+  void size_packed_storage();
   void wrap_positions();
   void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
                   const std::vector<double>& zb);
   void sync_top_particles();
+  void derive_laws();
+  void transfer_histories();
+
+  // The Hertz-Mindlin constants of a pair law in the form the pair kernel uses them.
+  struct PairLaw {
+    double kn = 0, sn = 0, kt = 0;  // (4/3) Y*, 2 Y*, 8 G* (times sqrt(R* delta): k_n, S_n, k_t)
+    double damping = 0, friction = 0;
+    double gamma_ratio = 0;  // gamma_t / gamma_n = sqrt(S_t / S_n) = sqrt(4 G* / Y*)
+  };
+
+  // The particles as the pair kernel reads them, copied at every force evaluation in the
+  // pair list's cell order (PairTable::order), each in one or two cache lines; two more
+  // slots hold a pair that never touches, for padding.
+  struct alignas(32) PackedPosition {
+    double x = 0, y = 0, z = 0, r = 0;
+  };
+  struct alignas(64) PackedMotion {
+    double vx = 0, vy = 0, vz = 0, unused0 = 0, wx = 0, wy = 0, wz = 0, unused1 = 0;
+  };
 
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
+  std::vector<PairLaw> pair_laws_;  // the same, for the pair kernel
+  std::vector<PackedPosition> packed_position_;
+  std::vector<PackedMotion> packed_motion_;
   PairTable pairs_;
   PlaneContacts planes_;
   std::vector<double> build_x_, build_y_, build_z_;
+  // Rebuild scratch, kept so that rebuilds in the step loop do not allocate: the previous
+  // list (for its histories), the ids the list was built with, the previous list's
+  // contacts grouped by their first particle, and the cell search's buffers.
+  PairTable old_pairs_;
+  std::vector<std::uint64_t> built_ids_;
+  std::vector<std::uint32_t> old_head_, old_fill_, old_index_;
+  NeighbourWorkspace search_;
 };
 
 }  // namespace percola

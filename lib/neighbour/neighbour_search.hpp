@@ -26,8 +26,43 @@ inline double effective_mass(double ma, double mb) {
   return ma * mb / (ma + mb);
 }
 
+// Scratch memory of the list builds, kept between builds so that a rebuild in the step
+// loop allocates nothing once the buffers have grown to the scene's size.
+struct NeighbourWorkspace {
+  // Cell geometry of the last build and, per cell, its distinct neighbour cells with an
+  // index not below its own (each pair of cells is visited once, from the lower one).
+  int ncx = 0, ncy = 0, ncz = 0;
+  std::vector<std::uint32_t> stencil_start;
+  std::vector<std::uint32_t> stencil;
+  // Particles sorted by cell (counting sort, stable in particle index), with their
+  // coordinates, radii and kinds copied in that order for a contiguous inner loop.
+  std::vector<std::uint32_t> cell_start, members, fill;
+  std::vector<std::uint32_t> cell;
+  std::vector<double> xs, ys, zs, rs;
+  std::vector<std::int32_t> ks;
+  // Per-thread pieces of the list, in cell order: the slots of the pair's two particles
+  // (the one whose cells are searched first) and the periods of its minimum image,
+  // (nx + 1) + 3 (nz + 1); `count` entries are in use.
+  struct Chunk {
+    std::vector<std::uint32_t> slot_a, slot_b;
+    std::vector<std::int8_t> periods;
+    std::size_t count = 0;
+  };
+  std::vector<Chunk> chunks;
+  std::vector<int> bounds;            // cell range of each thread
+  std::vector<std::size_t> offsets;   // where each thread's piece starts in the list
+};
+
 // Builds `pairs` from the positions x, y, z (which must lie in [0, Lx) x [0, Lz)).
-// Throws if the box is too short for a unique minimum image.
+// Throws if the box is too short for a unique minimum image. Each pair has i < j (particle
+// indices); pairs come in the order of the cells of the particle whose cell is lower, so
+// that consecutive pairs share particles. The list (content and order) depends on the
+// positions and particles only, never on `threads`.
+void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
+                     const std::vector<double>& z, const Particles& p,
+                     const NeighbourGeometry& g, PairTable& pairs, NeighbourWorkspace& ws,
+                     int threads = 1);
+// The same with a scratch workspace of its own.
 void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
                      const std::vector<double>& z, const Particles& p,
                      const NeighbourGeometry& g, PairTable& pairs);

@@ -3,10 +3,11 @@
 namespace percola {
 
 void PairTable::clear() {
-  for (auto* v : {&i, &j}) v->clear();
+  for (auto* v : {&i, &j, &slot_i, &slot_j, &order}) v->clear();
   for (auto* v : {&shift_x, &shift_z, &radius_star, &mass_star, &xi_x, &xi_y, &xi_z}) v->clear();
   law.clear();
   touching.clear();
+  force.clear();
 }
 
 void PairTable::push(std::uint32_t a, std::uint32_t b, double sx, double sz, double rstar,
@@ -24,10 +25,8 @@ void PairTable::push(std::uint32_t a, std::uint32_t b, double sx, double sz, dou
   touching.push_back(0);
 }
 
-void PairTable::resize_outputs() {
-  const std::size_t n = size();
-  for (auto* v : {&f_x, &f_y, &f_z, &c_x, &c_y, &c_z}) v->assign(n, 0.0);
-}
+// Every slot is written by the next force evaluation before anything reads it.
+void PairTable::resize_outputs() { force.resize(size()); }
 
 void PairTable::build_gather(std::size_t n_particles) {
   offset.assign(n_particles + 1, 0);
@@ -37,7 +36,8 @@ void PairTable::build_gather(std::size_t n_particles) {
   }
   for (std::size_t k = 0; k < n_particles; ++k) offset[k + 1] += offset[k];
   gather.assign(offset[n_particles], 0);
-  std::vector<std::uint32_t> fill(offset.begin(), offset.end() - 1);
+  auto& fill = gather_fill;
+  fill.assign(offset.begin(), offset.end() - 1);
   for (std::size_t p = 0; p < size(); ++p) {
     gather[fill[i[p]]++] = static_cast<std::uint32_t>(p * 2);
     gather[fill[j[p]]++] = static_cast<std::uint32_t>(p * 2 + 1);
