@@ -1,0 +1,473 @@
+#include "percolation/measurement.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace percola::percolation {
+namespace {
+
+constexpr int kWindowSize = PercolationMeasurement::kWindowChecks + 1;
+
+// Next index of a schedule t_start + n * interval after a sample or check at time t.
+std::int64_t next_index(std::int64_t current, double t, double t_start, double interval) {
+  return std::max<std::int64_t>(current + 1, std::int64_t(std::floor((t - t_start) / interval)) + 1);
+}
+
+}  // namespace
+
+void write_pass_records(h5::File& f, const std::string& g, const std::vector<PassRecord>& passes) {
+  auto column = [&](auto member) {
+    std::vector<double> v;
+    for (const auto& p : passes) v.push_back(p.*member);
+    return v;
+  };
+  std::vector<std::int64_t> index, left_upward, slot;
+  std::vector<std::int32_t> status;
+  for (const auto& p : passes) {
+    index.push_back(p.index);
+    slot.push_back(p.slot);
+    left_upward.push_back(p.left_upward);
+    status.push_back(std::int32_t(p.status));
+  }
+  f.write(g + "/index", index, "1 (insertion order)");
+  f.write(g + "/slot", slot, "1 (active fine)");
+  f.write(g + "/insert_time", column(&PassRecord::insert_time), "s");
+  f.write(g + "/insert_height", column(&PassRecord::insert_height), "m (above the bottom plane)");
+  f.write(g + "/entry_time", column(&PassRecord::entry_time), "s (NaN: never entered the band)");
+  f.write(g + "/entry_height", column(&PassRecord::entry_height), "m (above the bottom plane)");
+  f.write(g + "/exit_time", column(&PassRecord::exit_time), "s (NaN: did not reach the bottom of the band)");
+  f.write(g + "/exit_height", column(&PassRecord::exit_height), "m (above the bottom plane)");
+  f.write(g + "/band_displacement", column(&PassRecord::band_displacement), "m (vertical, inside the band)");
+  f.write(g + "/band_time", column(&PassRecord::band_time), "s (residence inside the band)");
+  f.write(g + "/end_time", column(&PassRecord::end_time), "s");
+  f.write(g + "/end_depth", column(&PassRecord::end_depth), "m (below the insertion height)");
+  f.write(g + "/left_upward", left_upward, "1 (exits through the top of the band)");
+  f.write(g + "/vy_samples", column(&PassRecord::vy_samples), "1 (velocity samples inside the band)");
+  f.write(g + "/vy_sum", column(&PassRecord::vy_sum), "m/s (sum of the sampled vertical velocities)");
+  f.write(g + "/vy2_sum", column(&PassRecord::vy2_sum), "m^2/s^2 (sum of their squares)");
+  f.write(g + "/status", status, "1");
+  f.set_attr(g + "/status", "mapping", kPassStatusMapping);
+}
+
+namespace {
+
+std::vector<PassRecord> read_passes(const h5::File& f, const std::string& g) {
+  const auto index = f.read_int64(g + "/index");
+  const std::size_t n = index.size();
+  std::vector<PassRecord> passes(n);
+  auto column = [&](const std::string& name, auto member) {
+    const auto v = f.read_doubles(g + "/" + name);
+    if (v.size() != n) throw Error(f.path() + ": " + g + "/" + name + " has the wrong length");
+    for (std::size_t i = 0; i < n; ++i) passes[i].*member = v[i];
+  };
+  column("insert_time", &PassRecord::insert_time);
+  column("insert_height", &PassRecord::insert_height);
+  column("entry_time", &PassRecord::entry_time);
+  column("entry_height", &PassRecord::entry_height);
+  column("exit_time", &PassRecord::exit_time);
+  column("exit_height", &PassRecord::exit_height);
+  column("band_displacement", &PassRecord::band_displacement);
+  column("band_time", &PassRecord::band_time);
+  column("end_time", &PassRecord::end_time);
+  column("end_depth", &PassRecord::end_depth);
+  column("vy_samples", &PassRecord::vy_samples);
+  column("vy_sum", &PassRecord::vy_sum);
+  column("vy2_sum", &PassRecord::vy2_sum);
+  const auto slot = f.read_int64(g + "/slot");
+  const auto left = f.read_int64(g + "/left_upward");
+  const auto status = f.read_int32(g + "/status");
+  if (slot.size() != n || left.size() != n || status.size() != n)
+    throw Error(f.path() + ": inconsistent pass datasets in " + g);
+  for (std::size_t i = 0; i < n; ++i) {
+    passes[i].index = index[i];
+    passes[i].slot = std::int32_t(slot[i]);
+    passes[i].left_upward = std::int32_t(left[i]);
+    if (status[i] < 0 || status[i] > 4) throw Error(f.path() + ": invalid pass status");
+    passes[i].status = PassStatus(status[i]);
+  }
+  return passes;
+}
+
+}  // namespace
+
+PercolationMeasurement::PercolationMeasurement(const MeasurementSettings& settings, std::size_t slots,
+                                               double start_time, double y_bottom)
+    : settings_(settings), start_time_(start_time), y_bottom_(y_bottom), slots_(slots) {
+  if (!(settings.sample_interval > 0) || !(settings.trap_window > 0))
+    throw Error("sample interval and trap window must be positive");
+}
+
+void PercolationMeasurement::open(std::size_t k, double t, double y, double lo, double hi) {
+  Slot& sl = slots_[k];
+  sl = Slot{};
+  sl.window_t.assign(kWindowSize, 0.0);
+  sl.window_y.assign(kWindowSize, 0.0);
+  sl.pass.index = inserted_++;
+  sl.pass.slot = std::int32_t(k);
+  sl.pass.insert_time = t;
+  sl.pass.insert_height = y - y_bottom_;
+  sl.last_height = y - y_bottom_;
+  if (y >= lo && y <= hi) {  // a band reaching the insertion height
+    sl.entered = sl.inside = true;
+    sl.pass.entry_time = t;
+    sl.pass.entry_height = y - y_bottom_;
+  }
+}
+
+StepEvent PercolationMeasurement::track(std::size_t k, double t0, double y0, double t1, double y1,
+                                        double lo, double hi) {
+  Slot& sl = slots_[k];
+  PassRecord& p = sl.pass;
+  sl.last_height = y1 - y_bottom_;
+  // The step's segment clipped to the band (linear in time inside the step).
+  if (y1 != y0) {
+    const double a = std::clamp(y0, lo, hi), b = std::clamp(y1, lo, hi);
+    p.band_displacement += b - a;
+    p.band_time += (t1 - t0) * (b - a) / (y1 - y0);
+  } else if (y0 >= lo && y0 <= hi) {
+    p.band_time += t1 - t0;
+  }
+  auto crossing = [&](double level) { return y0 == y1 ? t1 : t0 + (t1 - t0) * (y0 - level) / (y0 - y1); };
+  if (!sl.entered && y1 <= hi) {
+    sl.entered = true;
+    p.entry_time = y0 > hi ? crossing(hi) : t0;
+    p.entry_height = std::min(y0, hi) - y_bottom_;
+  }
+  if (sl.inside && y1 > hi) ++p.left_upward;
+  sl.inside = y1 >= lo && y1 <= hi;
+  if (sl.entered && y1 < lo) {
+    p.exit_time = y0 >= lo ? crossing(lo) : t0;
+    p.exit_height = lo - y_bottom_;
+    return StepEvent::ReachedBandBottom;
+  }
+  return StepEvent::None;
+}
+
+void PercolationMeasurement::end_trap(std::size_t k, bool released) {
+  Slot& sl = slots_[k];
+  if (!sl.trapped) return;
+  TrapEvent e;
+  e.start_time = sl.trap_start;
+  e.duration = sl.trap_last - sl.trap_start;
+  e.height = sl.trap_height;
+  e.released = released;
+  e.in_band = sl.trap_in_band;
+  e.pass = sl.pass.index;
+  traps_.push_back(e);
+  sl.trapped = false;
+}
+
+void PercolationMeasurement::close(std::size_t k, PassStatus status, double t, double y) {
+  Slot& sl = slots_[k];
+  end_trap(k, false);
+  sl.pass.status = status;
+  sl.pass.end_time = t;
+  sl.pass.end_depth = sl.pass.insert_height - (y - y_bottom_);
+  if (status == PassStatus::Completed) ++completed_;
+  finished_.push_back(sl.pass);
+}
+
+bool PercolationMeasurement::sample_due(double t) const {
+  return t - start_time_ >= double(next_sample_) * settings_.sample_interval;
+}
+
+bool PercolationMeasurement::trap_check_due(double t) const {
+  return t - start_time_ >= double(next_trap_check_) * settings_.trap_window / kWindowChecks;
+}
+
+void PercolationMeasurement::trap_check(std::size_t k, double t, double y, double lo, double hi) {
+  Slot& sl = slots_[k];
+  sl.window_t[sl.window_head] = t;
+  sl.window_y[sl.window_head] = y;
+  sl.window_head = (sl.window_head + 1) % kWindowSize;
+  sl.window_count = std::min(sl.window_count + 1, kWindowSize);
+  if (sl.window_count < kWindowSize) return;
+  // Full: the entry at the head is the oldest, one window back.
+  const double t_old = sl.window_t[sl.window_head], y_old = sl.window_y[sl.window_head];
+  const bool still = std::abs(y - y_old) < settings_.trap_threshold;
+  if (still) {
+    if (!sl.trapped) {
+      sl.trapped = true;
+      sl.trap_start = t_old;
+      sl.trap_height = y_old - y_bottom_;
+      sl.trap_in_band = y_old >= lo && y_old <= hi;
+    }
+    sl.trap_last = t;
+  } else {
+    end_trap(k, true);
+  }
+}
+
+void PercolationMeasurement::finish_trap_checks(double t) {
+  next_trap_check_ = next_index(next_trap_check_, t, start_time_, settings_.trap_window / kWindowChecks);
+}
+
+void PercolationMeasurement::add_sample(double t, const std::vector<std::uint8_t>& fine_in_band,
+                                        const std::vector<double>& fine_vy, double n_bed,
+                                        double sum_bed, double sum2_bed, double phi) {
+  double n_fine = 0, sum_fine = 0, sum2_fine = 0;
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    if (!fine_in_band[k]) continue;
+    const double v = fine_vy[k];
+    PassRecord& p = slots_[k].pass;
+    p.vy_samples += 1, p.vy_sum += v, p.vy2_sum += v * v;
+    n_fine += 1, sum_fine += v, sum2_fine += v * v;
+  }
+  sample_time_.push_back(t);
+  n_fine_.push_back(n_fine);
+  sum_fine_.push_back(sum_fine);
+  sum2_fine_.push_back(sum2_fine);
+  n_bed_.push_back(n_bed);
+  sum_bed_.push_back(sum_bed);
+  sum2_bed_.push_back(sum2_bed);
+  phi_.push_back(phi);
+  next_sample_ = next_index(next_sample_, t, start_time_, settings_.sample_interval);
+}
+
+void PercolationMeasurement::add_depth(std::size_t k, double t, double y) {
+  const Slot& sl = slots_[k];
+  const double age = t - sl.pass.insert_time;
+  const auto bin = std::size_t(std::max(0.0, std::floor(age / settings_.sample_interval)));
+  if (bin >= depth_sum_.size()) depth_sum_.resize(bin + 1, 0.0), depth_count_.resize(bin + 1, 0.0);
+  depth_sum_[bin] += sl.pass.insert_height - (y - y_bottom_);
+  depth_count_[bin] += 1;
+}
+
+void PercolationMeasurement::clear_samples() {
+  for (auto* v : {&sample_time_, &n_fine_, &sum_fine_, &sum2_fine_, &n_bed_, &sum_bed_, &sum2_bed_, &phi_})
+    v->clear();
+  for (auto& p : finished_) p.vy_samples = p.vy_sum = p.vy2_sum = 0;
+  for (auto& sl : slots_) sl.pass.vy_samples = sl.pass.vy_sum = sl.pass.vy2_sum = 0;
+}
+
+double PercolationMeasurement::running_v_p() const {
+  double disp = 0, time = 0;
+  for (const auto& p : finished_) disp += p.band_displacement, time += p.band_time;
+  for (const auto& sl : slots_) disp += sl.pass.band_displacement, time += sl.pass.band_time;
+  return time > 0 ? disp / time : kNaN;
+}
+
+Results PercolationMeasurement::results(double t_end) const {
+  Results r;
+  r.passes = finished_;
+  for (const auto& sl : slots_) {
+    PassRecord p = sl.pass;
+    p.status = sl.inside    ? PassStatus::InsideAtEnd
+               : sl.entered ? PassStatus::AboveBandAtEnd
+                            : PassStatus::NeverReachedBand;
+    p.end_time = t_end;
+    p.end_depth = p.insert_height - sl.last_height;
+    r.passes.push_back(p);
+  }
+  std::sort(r.passes.begin(), r.passes.end(),
+            [](const PassRecord& a, const PassRecord& b) { return a.index < b.index; });
+
+  // v_p over passes with band time, in order of band entry.
+  std::vector<const PassRecord*> in_band;
+  for (const auto& p : r.passes)
+    if (p.band_time > 0) in_band.push_back(&p);
+  std::stable_sort(in_band.begin(), in_band.end(),
+                   [](const PassRecord* a, const PassRecord* b) { return a->entry_time < b->entry_time; });
+  std::vector<double> disp, time;
+  for (const auto* p : in_band) disp.push_back(p->band_displacement), time.push_back(p->band_time);
+  r.v_p = ratio_of_sums(disp, time, settings_.batches);
+
+  for (const auto& p : r.passes) {
+    ++r.n_inserted;
+    r.n_passes += p.status == PassStatus::Completed;
+    r.n_never_reached_band += p.status == PassStatus::NeverReachedBand;
+    r.n_escaped += p.status == PassStatus::Escaped;
+    r.n_inside_at_end += p.status == PassStatus::InsideAtEnd;
+    r.n_left_upward += p.left_upward > 0;
+  }
+
+  r.traps = traps_;
+  for (const auto& sl : slots_)
+    if (sl.trapped) {
+      TrapEvent e;
+      e.start_time = sl.trap_start;
+      e.duration = sl.trap_last - sl.trap_start;
+      e.height = sl.trap_height;
+      e.released = false;
+      e.in_band = sl.trap_in_band;
+      e.pass = sl.pass.index;
+      r.traps.push_back(e);
+    }
+  double trap_sum = 0;
+  for (const auto& e : r.traps)
+    if (e.released && e.in_band) trap_sum += e.duration, ++r.n_trap_events;
+  r.mean_trap_time = r.n_trap_events > 0 ? trap_sum / double(r.n_trap_events) : kNaN;
+
+  // v_rms over passes (their sample aggregates), in order of band entry.
+  std::vector<const PassRecord*> sampled;
+  for (const auto& p : r.passes)
+    if (p.vy_samples > 0) sampled.push_back(&p);
+  std::stable_sort(sampled.begin(), sampled.end(),
+                   [](const PassRecord* a, const PassRecord* b) { return a->entry_time < b->entry_time; });
+  std::vector<double> n_samples, sum1, sum2;
+  for (const auto* p : sampled) n_samples.push_back(p->vy_samples), sum1.push_back(p->vy_sum), sum2.push_back(p->vy2_sum);
+  r.v_rms = rms_about_mean(n_samples, sum1, sum2, settings_.batches);
+  r.v_rms_bed = rms_about_mean(n_bed_, sum_bed_, sum2_bed_, settings_.batches);
+  if (!phi_.empty()) {
+    double sum = 0;
+    for (double v : phi_) sum += v;
+    r.phi = sum / double(phi_.size());
+  }
+
+  // Depth against age; passes that ended early keep their last depth at the later samples.
+  std::vector<double> sum = depth_sum_, count = depth_count_;
+  const double dt = settings_.sample_interval;
+  const std::int64_t last_sample = next_sample_ - 1;
+  for (const auto& p : finished_) {
+    if (p.status != PassStatus::Completed && p.status != PassStatus::Escaped) continue;
+    std::int64_t n = std::int64_t(std::floor((p.end_time - start_time_) / dt)) + 1;
+    for (; n <= last_sample; ++n) {
+      const double age = start_time_ + double(n) * dt - p.insert_time;
+      const auto bin = std::size_t(std::max(0.0, std::floor(age / dt)));
+      if (bin >= sum.size()) sum.resize(bin + 1, 0.0), count.resize(bin + 1, 0.0);
+      sum[bin] += p.end_depth;
+      count[bin] += 1;
+    }
+  }
+  for (std::size_t b = 0; b < sum.size(); ++b) {
+    if (count[b] == 0) continue;
+    r.depth_time.push_back((double(b) + 0.5) * dt);
+    r.depth_mean.push_back(sum[b] / count[b]);
+    r.depth_count.push_back(count[b]);
+  }
+  return r;
+}
+
+void PercolationMeasurement::write_samples(h5::File& f, const std::string& g) const {
+  f.write(g + "/time", sample_time_, "s");
+  f.write(g + "/n_fine", n_fine_, "1 (fines inside the band)");
+  f.write(g + "/sum_vy_fine", sum_fine_, "m/s (sum of the fines' vertical velocities)");
+  f.write(g + "/sum_vy2_fine", sum2_fine_, "m^2/s^2 (sum of their squares)");
+  f.write(g + "/n_bed", n_bed_, "1 (bed particles inside the band)");
+  f.write(g + "/sum_vy_bed", sum_bed_, "m/s");
+  f.write(g + "/sum_vy2_bed", sum2_bed_, "m^2/s^2");
+  f.write(g + "/phi", phi_, "1 (bed volume fraction of the band)");
+}
+
+void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
+  f.set_attr(g, "band_low", settings_.band_low);
+  f.set_attr(g, "band_high", settings_.band_high);
+  f.set_attr(g, "sample_interval", settings_.sample_interval);
+  f.set_attr(g, "trap_window", settings_.trap_window);
+  f.set_attr(g, "trap_threshold", settings_.trap_threshold);
+  f.set_attr(g, "batches", std::int64_t(settings_.batches));
+  f.set_attr(g, "start_time", start_time_);
+  f.set_attr(g, "y_bottom", y_bottom_);
+  f.set_attr(g, "completed", completed_);
+  f.set_attr(g, "inserted", inserted_);
+  f.set_attr(g, "next_sample", next_sample_);
+  f.set_attr(g, "next_trap_check", next_trap_check_);
+  f.set_attr(g, "units", "band fractions of h; intervals, windows and times s; threshold m");
+  write_pass_records(f, g + "/finished", finished_);
+
+  std::vector<PassRecord> open;
+  std::vector<std::int32_t> flags;  // entered, inside, trapped, trap_in_band, head, count
+  std::vector<double> trap_state;   // last_height, trap_start, trap_last, trap_height
+  std::vector<double> window;       // t then y, kWindowSize each
+  for (const auto& sl : slots_) {
+    open.push_back(sl.pass);
+    for (int v : {int(sl.entered), int(sl.inside), int(sl.trapped), int(sl.trap_in_band),
+                  int(sl.window_head), int(sl.window_count)})
+      flags.push_back(v);
+    for (double v : {sl.last_height, sl.trap_start, sl.trap_last, sl.trap_height}) trap_state.push_back(v);
+    for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_t.empty() ? 0 : sl.window_t[i]);
+    for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_y.empty() ? 0 : sl.window_y[i]);
+  }
+  const std::size_t n = slots_.size();
+  write_pass_records(f, g + "/open", open);
+  f.write(g + "/slot_flags", flags, "1 (entered, inside, trapped, trap_in_band, window head, count)", {n, 6});
+  f.write(g + "/slot_state", trap_state, "m, s, s, m (last height, trap start, last trapped check, trap height)", {n, 4});
+  f.write(g + "/slot_window", window, "s then m (trap-check times and heights)", {n, 2 * std::size_t(kWindowSize)});
+
+  std::vector<double> start, duration, height;
+  std::vector<std::int32_t> released, in_band;
+  std::vector<std::int64_t> pass;
+  for (const auto& e : traps_) {
+    start.push_back(e.start_time), duration.push_back(e.duration), height.push_back(e.height);
+    released.push_back(e.released), in_band.push_back(e.in_band), pass.push_back(e.pass);
+  }
+  f.write(g + "/traps/start_time", start, "s");
+  f.write(g + "/traps/duration", duration, "s");
+  f.write(g + "/traps/height", height, "m");
+  f.write(g + "/traps/released", released, "1");
+  f.write(g + "/traps/in_band", in_band, "1");
+  f.write(g + "/traps/pass", pass, "1");
+  write_samples(f, g + "/samples");
+  f.write(g + "/depth_sum", depth_sum_, "m");
+  f.write(g + "/depth_count", depth_count_, "1");
+}
+
+void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
+  settings_.band_low = f.attr_double(g, "band_low");
+  settings_.band_high = f.attr_double(g, "band_high");
+  settings_.sample_interval = f.attr_double(g, "sample_interval");
+  settings_.trap_window = f.attr_double(g, "trap_window");
+  settings_.trap_threshold = f.attr_double(g, "trap_threshold");
+  settings_.batches = std::size_t(f.attr_int(g, "batches"));
+  start_time_ = f.attr_double(g, "start_time");
+  y_bottom_ = f.attr_double(g, "y_bottom");
+  completed_ = f.attr_int(g, "completed");
+  inserted_ = f.attr_int(g, "inserted");
+  next_sample_ = f.attr_int(g, "next_sample");
+  next_trap_check_ = f.attr_int(g, "next_trap_check");
+  finished_ = read_passes(f, g + "/finished");
+
+  const auto open = read_passes(f, g + "/open");
+  const std::size_t n = open.size();
+  const auto flags = f.read_int32(g + "/slot_flags");
+  const auto state = f.read_doubles(g + "/slot_state");
+  const auto window = f.read_doubles(g + "/slot_window");
+  if (flags.size() != 6 * n || state.size() != 4 * n || window.size() != 2 * kWindowSize * n)
+    throw Error(f.path() + ": inconsistent fine slot datasets");
+  slots_.assign(n, {});
+  for (std::size_t k = 0; k < n; ++k) {
+    Slot& sl = slots_[k];
+    sl.pass = open[k];
+    sl.entered = flags[6 * k] != 0, sl.inside = flags[6 * k + 1] != 0;
+    sl.trapped = flags[6 * k + 2] != 0, sl.trap_in_band = flags[6 * k + 3] != 0;
+    sl.window_head = flags[6 * k + 4], sl.window_count = flags[6 * k + 5];
+    sl.last_height = state[4 * k], sl.trap_start = state[4 * k + 1];
+    sl.trap_last = state[4 * k + 2], sl.trap_height = state[4 * k + 3];
+    const double* w = window.data() + 2 * kWindowSize * k;
+    sl.window_t.assign(w, w + kWindowSize);
+    sl.window_y.assign(w + kWindowSize, w + 2 * kWindowSize);
+    if (sl.window_head < 0 || sl.window_head >= kWindowSize) throw Error(f.path() + ": damaged trap window");
+  }
+
+  const auto start = f.read_doubles(g + "/traps/start_time");
+  const auto duration = f.read_doubles(g + "/traps/duration");
+  const auto height = f.read_doubles(g + "/traps/height");
+  const auto released = f.read_int32(g + "/traps/released");
+  const auto in_band = f.read_int32(g + "/traps/in_band");
+  const auto pass = f.read_int64(g + "/traps/pass");
+  const std::size_t m = start.size();
+  if (duration.size() != m || height.size() != m || released.size() != m || in_band.size() != m || pass.size() != m)
+    throw Error(f.path() + ": inconsistent trap datasets");
+  traps_.resize(m);
+  for (std::size_t i = 0; i < m; ++i)
+    traps_[i] = {start[i], duration[i], height[i], released[i] != 0, in_band[i] != 0, pass[i]};
+
+  const std::string s = g + "/samples";
+  sample_time_ = f.read_doubles(s + "/time");
+  n_fine_ = f.read_doubles(s + "/n_fine");
+  sum_fine_ = f.read_doubles(s + "/sum_vy_fine");
+  sum2_fine_ = f.read_doubles(s + "/sum_vy2_fine");
+  n_bed_ = f.read_doubles(s + "/n_bed");
+  sum_bed_ = f.read_doubles(s + "/sum_vy_bed");
+  sum2_bed_ = f.read_doubles(s + "/sum_vy2_bed");
+  phi_ = f.read_doubles(s + "/phi");
+  for (const auto* v : {&n_fine_, &sum_fine_, &sum2_fine_, &n_bed_, &sum_bed_, &sum2_bed_, &phi_})
+    if (v->size() != sample_time_.size()) throw Error(f.path() + ": inconsistent sample datasets");
+  depth_sum_ = f.read_doubles(g + "/depth_sum");
+  depth_count_ = f.read_doubles(g + "/depth_count");
+  if (depth_sum_.size() != depth_count_.size()) throw Error(f.path() + ": inconsistent depth datasets");
+}
+
+}  // namespace percola::percolation

@@ -1,0 +1,169 @@
+#pragma once
+// What the shear stage measures about its fines (SPEC section 6), fed one step at a time
+// with heights and velocities; it knows nothing of how the fines are integrated.
+//
+// - Passes. A pass is one insertion of a fine. Its band residence (time and vertical
+//   displacement inside the band) is accumulated step by step, each step's segment
+//   clipped to the band by linear interpolation, so crossings are timed within a step.
+//   A pass ends when the fine reaches the bottom of the band (completed), when it leaves
+//   the gap (escaped), or at the end of the run (inside the band, above it after leaving
+//   it upward, or never having reached it).
+// - v_p = total band displacement / total band residence time over all passes, those
+//   still inside at the end included; standard error by batch jackknife over passes in
+//   order of band entry (statistics.hpp).
+// - v_rms of the fines' vertical velocity about its mean, from samples at a fixed interval
+//   over the fines inside the band (each fine once per sample); standard error by batch
+//   jackknife over passes in order of band entry (a fine's samples within one pass are
+//   strongly correlated, different passes nearly independent, as for v_p). The same for
+//   the bed particles inside the band, with the jackknife over contiguous blocks of
+//   samples in time.
+// - Trapping. At checks every window/8, a fine is trapped while its vertical displacement
+//   over the trailing window stays below a threshold. An event starts where its first
+//   trapped window starts and lasts to its last trapped check; an event still open when its
+//   pass ends is kept as censored (released = 0).
+// - Mean depth below the insertion height against the time since insertion, sampled with
+//   the v_rms samples, over all passes observed at that age: a pass that ended early
+//   (completed or escaped) keeps its last depth for the rest of the run.
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "io/hdf5_file.hpp"
+#include "percolation/statistics.hpp"
+
+namespace percola::percolation {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+enum class PassStatus : std::int32_t {
+  Completed = 0,         // reached the bottom of the band
+  InsideAtEnd = 1,       // inside the band when the run ended
+  NeverReachedBand = 2,  // above the band when the run ended, never having entered it
+  AboveBandAtEnd = 3,    // had entered, left upward, and was above the band at the end
+  Escaped = 4,           // left the gap between the two planes
+};
+inline constexpr const char* kPassStatusMapping =
+    "0=completed,1=inside_at_end,2=never_reached_band,3=above_band_at_end,4=escaped";
+
+// Heights are measured above the bottom plane (m), times are the System's clock (s).
+struct PassRecord {
+  std::int64_t index = 0;                         // insertion order
+  std::int32_t slot = 0;                          // which active fine
+  double insert_time = 0, insert_height = 0;
+  double entry_time = kNaN, entry_height = kNaN;  // first entry into the band
+  double exit_time = kNaN, exit_height = kNaN;    // reaching the bottom of the band
+  double band_displacement = 0;                   // m, negative downward
+  double band_time = 0;                           // s
+  double end_time = kNaN, end_depth = kNaN;       // when the pass ended, depth then (m)
+  std::int32_t left_upward = 0;                   // upward exits through the band's top
+  PassStatus status = PassStatus::NeverReachedBand;
+  // The pass's velocity samples inside the band: count, sum of v_y, sum of v_y^2.
+  double vy_samples = 0, vy_sum = 0, vy2_sum = 0;
+};
+
+struct TrapEvent {
+  double start_time = 0, duration = 0, height = 0;  // s, s, m above the bottom plane
+  bool released = false;                            // false: still trapped when its pass ended
+  bool in_band = false;                             // where it started
+  std::int64_t pass = 0;                            // index into the pass records
+};
+
+struct MeasurementSettings {
+  double band_low = 0.2, band_high = 0.8;  // fractions of h above the bottom plane
+  double sample_interval = 0;              // s
+  double trap_window = 0;                  // s
+  double trap_threshold = 0;               // m
+  std::size_t batches = 20;                // for the standard errors
+};
+
+// A step's event for one fine.
+enum class StepEvent { None, ReachedBandBottom };
+
+struct Results {
+  std::vector<PassRecord> passes;   // every pass, in order of insertion
+  std::vector<TrapEvent> traps;
+  Estimate v_p, v_rms, v_rms_bed;
+  double phi = kNaN;                // mean over samples
+  double mean_trap_time = kNaN;     // released events that started inside the band
+  std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
+               n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
+  std::vector<double> depth_time, depth_mean, depth_count;
+};
+
+// Pass records as columns under `group` (one dataset per field, each with its unit).
+void write_pass_records(h5::File& f, const std::string& group, const std::vector<PassRecord>& passes);
+
+class PercolationMeasurement {
+ public:
+  static constexpr int kWindowChecks = 8;  // trap checks per window
+
+  PercolationMeasurement() = default;
+  PercolationMeasurement(const MeasurementSettings& settings, std::size_t slots, double start_time,
+                         double y_bottom);
+
+  const MeasurementSettings& settings() const { return settings_; }
+  double start_time() const { return start_time_; }
+  std::int64_t completed_passes() const { return completed_; }
+  std::size_t slots() const { return slots_.size(); }
+
+  // A new pass in slot k: inserted at time t, height y (absolute), with the band [lo, hi].
+  void open(std::size_t k, double t, double y, double lo, double hi);
+  // The slot's fine moved from (t0, y0) to (t1, y1) with the band [lo, hi] (absolute).
+  StepEvent track(std::size_t k, double t0, double y0, double t1, double y1, double lo, double hi);
+  // Ends the slot's pass at time t, height y (absolute).
+  void close(std::size_t k, PassStatus status, double t, double y);
+
+  // Schedules (sample and trap-check times are t_start + n * interval).
+  bool sample_due(double t) const;
+  bool trap_check_due(double t) const;
+  void trap_check(std::size_t k, double t, double y, double lo, double hi);
+  void finish_trap_checks(double t);  // advances the trap-check schedule past t
+  // One sample: the vertical velocity of each slot's fine that is inside the band, the
+  // aggregates over the bed particles inside the band, and the band's volume fraction.
+  void add_sample(double t, const std::vector<std::uint8_t>& fine_in_band,
+                  const std::vector<double>& fine_vy, double n_bed, double sum_bed,
+                  double sum2_bed, double phi);
+  void add_depth(std::size_t k, double t, double y);
+
+  // Running v_p (m/s) for progress lines.
+  double running_v_p() const;
+
+  // Everything, with the open passes ended as at the end of a run at time t_end.
+  Results results(double t_end) const;
+
+  // The sample series as stored (for output).
+  const std::vector<double>& sample_time() const { return sample_time_; }
+  void write_samples(h5::File& f, const std::string& group) const;
+  void clear_samples();  // forget the velocity samples so far (tests: measure after a transient)
+
+  void write(h5::File& f, const std::string& group) const;
+  void read(const h5::File& f, const std::string& group);
+
+ private:
+  struct Slot {
+    PassRecord pass;
+    bool entered = false, inside = false;
+    double last_height = 0;  // m above the bottom plane, at the last step
+    // Trapping: the last kWindowChecks + 1 checks (ring buffer) and the open event.
+    std::vector<double> window_t, window_y;
+    std::int32_t window_head = 0, window_count = 0;
+    bool trapped = false, trap_in_band = false;
+    double trap_start = 0, trap_last = 0, trap_height = 0;
+  };
+  void end_trap(std::size_t k, bool released);
+
+  MeasurementSettings settings_;
+  double start_time_ = 0, y_bottom_ = 0;
+  std::vector<Slot> slots_;
+  std::vector<PassRecord> finished_;
+  std::vector<TrapEvent> traps_;
+  std::int64_t completed_ = 0, inserted_ = 0;
+  std::int64_t next_sample_ = 0, next_trap_check_ = 0;
+  // Samples in time order.
+  std::vector<double> sample_time_, n_fine_, sum_fine_, sum2_fine_, n_bed_, sum_bed_, sum2_bed_, phi_;
+  // Depth below insertion, by age bins of one sample interval.
+  std::vector<double> depth_sum_, depth_count_;
+};
+
+}  // namespace percola::percolation

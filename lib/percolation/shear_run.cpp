@@ -1,0 +1,606 @@
+#include "percolation/shear_run.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <unordered_set>
+
+#include "analysis/measure.hpp"
+#include "core/error.hpp"
+#include "io/json.hpp"
+#include "scene/scene.hpp"
+#include "state/checkpoint.hpp"
+
+namespace percola::percolation {
+
+const char* coupling_name(Coupling c) { return c == Coupling::TwoWay ? "two-way" : "tracer"; }
+
+Coupling parse_coupling(const std::string& name) {
+  if (name == "two-way") return Coupling::TwoWay;
+  if (name == "tracer") return Coupling::Tracer;
+  throw Error("unknown coupling '" + name + "' (use two-way or tracer)");
+}
+
+void validate(const ShearOptions& o) {
+  auto finite = [](double v) { return std::isfinite(v); };
+  if (!finite(o.size_ratio) || o.size_ratio < 1.5 || o.size_ratio > 50)
+    throw Error("--R must be a size ratio d/d_f from 1.5 to 50");
+  if (o.passes < 0) throw Error("--passes must be >= 0");
+  if (!finite(o.max_time) || !(o.max_time > 0)) throw Error("--max-time must be positive and finite (simulated s)");
+  if (o.active_fines < 1 || o.active_fines > 100000) throw Error("--active-fines must be from 1 to 100000");
+  if (!finite(o.band_low) || !finite(o.band_high) || o.band_low < 0 || o.band_high > 1 ||
+      !(o.band_low < o.band_high))
+    throw Error("the band needs 0 <= --band-low < --band-high <= 1 (fractions of h)");
+  auto check = [&](const std::optional<double>& v, const char* name, bool strictly_positive) {
+    if (!v) return;
+    if (!finite(*v) || *v < 0 || (strictly_positive && *v == 0))
+      throw Error(std::string(name) + (strictly_positive ? " must be positive and finite" : " must be >= 0 and finite"));
+  };
+  check(o.gamma_dot, "--gamma-dot", false);
+  check(o.overburden_pressure, "--P0", true);
+  check(o.kappa, "--kappa", false);
+  check(o.fine_density, "--fine-density", true);
+  check(o.friction_bed_fine, "--friction-bed-fine", false);
+  if (o.dt_fraction && (!finite(*o.dt_fraction) || !(*o.dt_fraction > 0 && *o.dt_fraction <= 1)))
+    throw Error("--dt-fraction must be in (0, 1] (of the Rayleigh time)");
+  if (o.restitution_bed_fine &&
+      (!finite(*o.restitution_bed_fine) || !(*o.restitution_bed_fine > 0 && *o.restitution_bed_fine <= 1)))
+    throw Error("--restitution-bed-fine must be in (0, 1]");
+  if (!finite(o.sample_interval) || o.sample_interval < 0) throw Error("--sample-interval must be >= 0 (s)");
+  if (!finite(o.trap_window) || !(o.trap_window > 0)) throw Error("--trap-window must be positive");
+  if (!finite(o.trap_fraction) || !(o.trap_fraction > 0)) throw Error("--trap-fraction must be positive");
+  if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
+  if (o.batches < 2) throw Error("--batches must be at least 2");
+  if (o.threads < 1) throw Error("--threads must be at least 1");
+}
+
+namespace {
+
+// The options that define a run (everything but its length and the threads), as text, for
+// the resume check.
+std::vector<std::pair<std::string, std::string>> defining_options(const ShearOptions& o) {
+  auto num = [](double v) {
+    char b[40];
+    std::snprintf(b, sizeof b, "%.17g", v);
+    return std::string(b);
+  };
+  auto opt = [&](const std::optional<double>& v) { return v ? num(*v) : std::string("input's"); };
+  return {{"--R", num(o.size_ratio)},
+          {"--coupling", coupling_name(o.coupling)},
+          {"--active-fines", std::to_string(o.active_fines)},
+          {"--band-low", num(o.band_low)},
+          {"--band-high", num(o.band_high)},
+          {"--gamma-dot", opt(o.gamma_dot)},
+          {"--P0", opt(o.overburden_pressure)},
+          {"--kappa", opt(o.kappa)},
+          {"--dt-fraction", opt(o.dt_fraction)},
+          {"--fine-density", opt(o.fine_density)},
+          {"--restitution-bed-fine", opt(o.restitution_bed_fine)},
+          {"--friction-bed-fine", opt(o.friction_bed_fine)},
+          {"--integrator", o.integrator ? integrator_name(*o.integrator) : std::string("input's")},
+          {"--seed", o.seed ? std::to_string(*o.seed) : std::string("input's")},
+          {"--sample-interval", num(o.sample_interval)},
+          {"--trap-window", num(o.trap_window)},
+          {"--trap-fraction", num(o.trap_fraction)},
+          {"--fine-skin", num(o.fine_skin)},
+          {"--batches", std::to_string(o.batches)},
+          {"interpolation", interpolation_name(o.interpolation)}};
+}
+
+BedInterpolation parse_interpolation(const std::string& s) {
+  if (s == "hermite") return BedInterpolation::Hermite;
+  if (s == "linear") return BedInterpolation::Linear;
+  if (s == "hold") return BedInterpolation::Hold;
+  throw Error("unknown bed interpolation '" + s + "'");
+}
+
+}  // namespace
+
+InsertionPoint find_insertion_point(const System& s, double r, std::mt19937_64& rng) {
+  const auto& p = s.particles;
+  const double Lx = s.box.Lx, Lz = s.box.Lz;
+  // Just below the top plane (a 1 % gap so that the fine does not touch it).
+  const double y = s.top.y - 1.01 * r;
+  if (y - r <= s.box.y_bottom) throw Error("the gap is too narrow to insert a fine");
+  for (int trial = 0; trial < 100000; ++trial) {
+    const double x = uniform01(rng) * Lx, z = uniform01(rng) * Lz;
+    bool free = true;
+    for (std::size_t b = 0; b < p.size() && free; ++b) {
+      if (p.kind_of(b) == Kind::Fine) continue;  // fines never interact
+      const double reach = r + p.radius[b], dy = y - p.y[b];
+      if (std::abs(dy) >= reach) continue;
+      double dx = x - p.x[b], dz = z - p.z[b];
+      dx -= Lx * std::nearbyint(dx / Lx);
+      dz -= Lz * std::nearbyint(dz / Lz);
+      free = dx * dx + dy * dy + dz * dz >= reach * reach;
+    }
+    if (free) return {x, y, z};
+  }
+  throw Error("found no place below the top wall where a fine overlaps nothing (100000 tries)");
+}
+
+void remove_fines(System& s) {
+  const auto& p = s.particles;
+  std::unordered_set<std::uint64_t> fine_ids;
+  for (std::size_t k = 0; k < p.size(); ++k)
+    if (p.kind_of(k) == Kind::Fine) fine_ids.insert(p.id[k]);
+  if (fine_ids.empty()) return;
+  std::vector<HistoryEntry> kept_histories;
+  for (const auto& e : s.contact_histories())
+    if (!fine_ids.count(e.id_i) && !fine_ids.count(e.id_j)) kept_histories.push_back(e);
+  Particles kept;
+  std::vector<double> bx, by, bz;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.kind_of(k) == Kind::Fine) continue;
+    const std::size_t i = kept.add(p.id[k], p.kind_of(k), p.radius[k], p.mass[k], p.x[k], p.y[k],
+                                   p.z[k], p.vx[k], p.vy[k], p.vz[k]);
+    kept.wx[i] = p.wx[k], kept.wy[i] = p.wy[k], kept.wz[i] = p.wz[k];
+    kept.fx[i] = p.fx[k], kept.fy[i] = p.fy[k], kept.fz[i] = p.fz[k];
+    kept.tx[i] = p.tx[k], kept.ty[i] = p.ty[k], kept.tz[i] = p.tz[k];
+    kept.image_x[i] = p.image_x[k], kept.image_z[i] = p.image_z[k];
+    bx.push_back(s.build_x()[k]), by.push_back(s.build_y()[k]), bz.push_back(s.build_z()[k]);
+  }
+  s.particles = std::move(kept);
+  s.planes_mut() = PlaneContacts{};
+  s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), kept_histories);
+}
+
+ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), options_(o) {
+  validate(o);
+  remove_fines(s_);
+  auto& q = s_.params;
+  if (o.seed) s_.rng.seed(*o.seed);
+  if (o.gamma_dot) q.gamma_dot = *o.gamma_dot;
+  if (o.kappa) q.kappa = *o.kappa;
+  if (o.integrator) q.integrator = *o.integrator;
+  if (o.overburden_pressure) s_.set_overburden_pressure(*o.overburden_pressure);
+  q.threads = o.threads;
+  if (!(q.gamma_dot >= 0) || !std::isfinite(q.gamma_dot)) throw Error("the input's gamma_dot is invalid");
+  s_.top.drive = q.gamma_dot > 0 ? WallDrive::Shear : WallDrive::Fixed;
+
+  // The fine's material: density (default the bed's), bed-fine restitution and friction.
+  auto& mat = s_.material;
+  fine_density_ = o.fine_density ? *o.fine_density : mat.kind[int(Kind::Bed)].density;
+  mat.kind[int(Kind::Fine)].density = fine_density_;
+  if (o.restitution_bed_fine) mat.pair[int(PairClass::BedFine)].restitution = *o.restitution_bed_fine;
+  if (o.friction_bed_fine) mat.pair[int(PairClass::BedFine)].friction = *o.friction_bed_fine;
+  const double d = s_.box.d, g = q.gravity;
+  if (!(d > 0) || !(g > 0)) throw Error("the input needs a positive bed diameter and gravity");
+  fine_radius_ = 0.5 * d / o.size_ratio;
+  fine_mass_ = fine_density_ * 4.0 / 3.0 * M_PI * fine_radius_ * fine_radius_ * fine_radius_;
+  const double fraction = o.dt_fraction ? *o.dt_fraction : q.dt_fraction;
+  s_.stats.max_overlap_ratio = 0;  // the largest overlap of this run
+
+  const std::size_t n = std::size_t(o.active_fines);
+  std::vector<InsertionPoint> first(n);
+  for (auto& point : first) point = find_insertion_point(s_, fine_radius_, s_.rng);
+  const double vx0 = wall_x_velocity();
+
+  if (o.coupling == Coupling::TwoWay) {
+    std::uint64_t id = s_.particles.next_id();
+    for (const auto& point : first)
+      fine_index_.push_back(s_.particles.add(id++, Kind::Fine, fine_radius_, fine_mass_, point.x,
+                                             point.y, point.z, vx0, 0, 0));
+    s_.set_timestep_fraction(fraction);  // now the fine's Rayleigh time sets it
+    s_.initialise(false);
+    for (auto k : fine_index_) s_.particles.fy[k] = -fine_mass_ * g;  // overlapping nothing
+  } else {
+    s_.set_timestep_fraction(fraction);
+    s_.initialise(false);
+    const auto& fm = mat.kind[int(Kind::Fine)];
+    const double fine_dt = fraction * rayleigh_time(fine_radius_, fine_density_, fm.youngs_modulus, fm.poisson);
+    // The skin covers several bed steps of the fastest bed motion (the top wall's).
+    const double fast = q.gamma_dot * s_.gap() + std::sqrt(g * d);
+    const double skin = std::max(o.fine_skin * d, 10 * fast * q.dt);
+    tracer_.configure(s_, n, fine_radius_, fine_mass_, fine_dt, skin, o.interpolation);
+    for (std::size_t k = 0; k < n; ++k)
+      tracer_.place(k, first[k].x, first[k].y, first[k].z, vx0, 0, 0, g);
+  }
+
+  MeasurementSettings m;
+  m.band_low = o.band_low;
+  m.band_high = o.band_high;
+  m.sample_interval = o.sample_interval > 0 ? o.sample_interval : 0.1 * std::sqrt(d / g);
+  // The fine's collision time sqrt(d_f / g): gravity moves it by about its own diameter in
+  // that time, the interval between successive collisions of a fine sifting through pores.
+  m.trap_window = o.trap_window * std::sqrt(2 * fine_radius_ / g);
+  m.trap_threshold = o.trap_fraction * 2 * fine_radius_;
+  m.batches = o.batches;
+  measurement_ = PercolationMeasurement(m, n, s_.time, s_.box.y_bottom);
+  double lo, hi;
+  band_limits(lo, hi);
+  for (std::size_t k = 0; k < n; ++k) measurement_.open(k, s_.time, first[k].y, lo, hi);
+  y_before_.assign(n, 0.0);
+}
+
+double ShearRun::wall_x_velocity() const {
+  switch (s_.top.drive) {
+    case WallDrive::Shear: return s_.params.gamma_dot * s_.gap();
+    case WallDrive::ConstantSpeed: return s_.top.drive_speed;
+    case WallDrive::Fixed: return 0;
+  }
+  return 0;
+}
+
+void ShearRun::band_limits(double& lo, double& hi) const {
+  const double h = s_.gap();
+  lo = s_.box.y_bottom + options_.band_low * h;
+  hi = s_.box.y_bottom + options_.band_high * h;
+}
+
+double ShearRun::fine_y(std::size_t k) const {
+  return options_.coupling == Coupling::TwoWay ? s_.particles.y[fine_index_[k]] : tracer_.y[k];
+}
+
+double ShearRun::fine_vy(std::size_t k) const {
+  return options_.coupling == Coupling::TwoWay ? s_.particles.vy[fine_index_[k]] : tracer_.vy[k];
+}
+
+Vec3d ShearRun::fine_position(std::size_t k) const {
+  if (options_.coupling == Coupling::TwoWay) {
+    const auto& p = s_.particles;
+    const std::size_t i = fine_index_[k];
+    return {p.x[i], p.y[i], p.z[i]};
+  }
+  return {tracer_.x[k], tracer_.y[k], tracer_.z[k]};
+}
+
+double ShearRun::dt_fine() const {
+  return options_.coupling == Coupling::TwoWay ? s_.params.dt : tracer_.fine_dt();
+}
+
+void ShearRun::insert(std::size_t k) {
+  const InsertionPoint point = find_insertion_point(s_, fine_radius_, s_.rng);
+  const double vx0 = wall_x_velocity();
+  if (options_.coupling == Coupling::TwoWay) {
+    const std::size_t i = fine_index_[k];
+    s_.teleport(i, point.x, point.y, point.z, vx0, 0, 0);
+    s_.particles.fy[i] = -fine_mass_ * s_.params.gravity;  // overlapping nothing: its weight
+  } else {
+    tracer_.place(k, point.x, point.y, point.z, vx0, 0, 0, s_.params.gravity);
+  }
+  double lo, hi;
+  band_limits(lo, hi);
+  measurement_.open(k, s_.time, point.y, lo, hi);
+}
+
+void ShearRun::advance() {
+  const double t0 = s_.time;
+  for (std::size_t k = 0; k < fine_count(); ++k) y_before_[k] = fine_y(k);
+  if (options_.coupling == Coupling::Tracer) {
+    start_.capture(s_);
+    s_.step();
+    tracer_.advance(s_, start_);
+  } else {
+    s_.step();
+  }
+  after_step(t0);
+}
+
+void ShearRun::after_step(double t0) {
+  const double t1 = s_.time;
+  double lo, hi;
+  band_limits(lo, hi);
+  for (std::size_t k = 0; k < fine_count(); ++k) {
+    const double y1 = fine_y(k);
+    if (!std::isfinite(y1)) throw Error("a fine's position became non-finite (timestep too large?)");
+    if (y1 < s_.box.y_bottom || y1 > s_.top.y) {
+      measurement_.close(k, PassStatus::Escaped, t1, y1);
+      insert(k);
+    } else if (measurement_.track(k, t0, y_before_[k], t1, y1, lo, hi) == StepEvent::ReachedBandBottom) {
+      measurement_.close(k, PassStatus::Completed, t1, y1);
+      insert(k);
+    }
+  }
+  if (measurement_.trap_check_due(t1)) {
+    for (std::size_t k = 0; k < fine_count(); ++k) measurement_.trap_check(k, t1, fine_y(k), lo, hi);
+    measurement_.finish_trap_checks(t1);
+  }
+  if (measurement_.sample_due(t1)) {
+    const std::size_t n = fine_count();
+    std::vector<std::uint8_t> in_band(n);
+    std::vector<double> vy(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      const double y = fine_y(k);
+      in_band[k] = y >= lo && y <= hi;
+      vy[k] = fine_vy(k);
+      measurement_.add_depth(k, t1, y);
+    }
+    double nb = 0, sb = 0, s2b = 0;
+    const auto& p = s_.particles;
+    for (std::size_t b = 0; b < p.size(); ++b)
+      if (p.kind_of(b) == Kind::Bed && p.y[b] >= lo && p.y[b] <= hi) nb += 1, sb += p.vy[b], s2b += p.vy[b] * p.vy[b];
+    measurement_.add_sample(t1, in_band, vy, nb, sb, s2b,
+                            band_volume_fraction(s_, options_.band_low, options_.band_high));
+  }
+}
+
+bool ShearRun::finished() const {
+  if (options_.passes > 0 && measurement_.completed_passes() >= options_.passes) return true;
+  return elapsed() + 0.5 * s_.params.dt >= options_.max_time;
+}
+
+void ShearRun::run() {
+  while (!finished()) advance();
+}
+
+double ShearRun::progress() const {
+  const double by_time = std::min(1.0, elapsed() / options_.max_time);
+  const double by_passes =
+      options_.passes > 0 ? std::min(1.0, double(measurement_.completed_passes()) / double(options_.passes)) : 0.0;
+  return std::max(by_time, by_passes);
+}
+
+void ShearRun::set_run_length(std::int64_t passes, double max_time) {
+  ShearOptions o = options_;
+  o.passes = passes;
+  o.max_time = max_time;
+  validate(o);
+  options_ = o;
+}
+
+void ShearRun::check_resume_compatible(const ShearOptions& o) const {
+  const auto mine = defining_options(options_), theirs = defining_options(o);
+  for (std::size_t i = 0; i < mine.size(); ++i)
+    if (mine[i].second != theirs[i].second)
+      throw Error("--resume: " + mine[i].first + " is " + theirs[i].second + " but the checkpoint's run has " +
+                  mine[i].second + "; resume with the options of the interrupted run");
+}
+
+ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
+  const Results r = results();
+  ShearSummary m;
+  m.R = options_.size_ratio;
+  m.d = s_.box.d;
+  m.g = s_.params.gravity;
+  m.gamma_dot = s_.params.gamma_dot;
+  m.gamma_dot_star = m.gamma_dot * std::sqrt(m.d / m.g);
+  const double speed = std::sqrt(m.g * m.d);
+  m.v_p = r.v_p.value;
+  m.v_p_star = -m.v_p / speed;
+  m.v_p_stderr = r.v_p.standard_error;
+  m.v_p_star_stderr = m.v_p_stderr / speed;
+  m.v_rms = r.v_rms.value;
+  m.v_rms_star = m.v_rms / speed;
+  m.v_rms_star_stderr = r.v_rms.standard_error / speed;
+  m.v_rms_bed = r.v_rms_bed.value;
+  m.v_rms_bed_star = m.v_rms_bed / speed;
+  m.n_passes = r.n_passes;
+  m.mean_trap_time = r.mean_trap_time;
+  m.phi = r.phi;
+  m.P0 = s_.overburden_pressure();
+  m.restitution_bed_fine = s_.material.pair[int(PairClass::BedFine)].restitution;
+  m.fine_density = fine_density_;
+  m.coupling = coupling_name(options_.coupling);
+  m.max_overlap_ratio = std::max(s_.stats.max_overlap_ratio, tracer_.stats().max_overlap_ratio);
+  m.dt_bed = s_.params.dt;
+  m.dt_fine = dt_fine();
+  m.dt_fraction = s_.params.dt_fraction;
+  m.kappa = s_.params.kappa;
+  m.wall_seconds = wall_seconds_before_ + wall_seconds_this_process;
+  const char* job = std::getenv("SLURM_JOB_ID");
+  m.slurm_job_id = job ? job : "";
+  m.n_inserted = r.n_inserted;
+  m.n_never_reached_band = r.n_never_reached_band;
+  m.n_left_upward = r.n_left_upward;
+  m.n_escaped = r.n_escaped;
+  m.n_inside_at_end = r.n_inside_at_end;
+  m.n_trap_events = r.n_trap_events;
+  m.simulated_time = elapsed();
+  if (options_.coupling == Coupling::Tracer) {
+    m.max_fine_overlap_ratio = tracer_.stats().max_overlap_ratio;
+  } else {
+    // Two-way fines are System particles: their contacts are in the System's statistic.
+    m.max_fine_overlap_ratio = kNaN;
+  }
+  return m;
+}
+
+void write_summary(h5::File& f, const ShearSummary& m) {
+  const std::string s = "/summary";
+  f.set_attr(s, "R", m.R);
+  f.set_attr(s, "d", m.d);
+  f.set_attr(s, "g", m.g);
+  f.set_attr(s, "gamma_dot", m.gamma_dot);
+  f.set_attr(s, "gamma_dot_star", m.gamma_dot_star);
+  f.set_attr(s, "v_p", m.v_p);
+  f.set_attr(s, "v_p_star", m.v_p_star);
+  f.set_attr(s, "v_p_stderr", m.v_p_stderr);
+  f.set_attr(s, "v_p_star_stderr", m.v_p_star_stderr);
+  f.set_attr(s, "v_rms", m.v_rms);
+  f.set_attr(s, "v_rms_star", m.v_rms_star);
+  f.set_attr(s, "v_rms_star_stderr", m.v_rms_star_stderr);
+  f.set_attr(s, "v_rms_bed", m.v_rms_bed);
+  f.set_attr(s, "v_rms_bed_star", m.v_rms_bed_star);
+  f.set_attr(s, "n_passes", m.n_passes);
+  f.set_attr(s, "mean_trap_time", m.mean_trap_time);
+  f.set_attr(s, "phi", m.phi);
+  f.set_attr(s, "P0", m.P0);
+  f.set_attr(s, "restitution_bed_fine", m.restitution_bed_fine);
+  f.set_attr(s, "fine_density", m.fine_density);
+  f.set_attr(s, "coupling", m.coupling);
+  f.set_attr(s, "max_overlap_ratio", m.max_overlap_ratio);
+  f.set_attr(s, "dt_bed", m.dt_bed);
+  f.set_attr(s, "dt_fine", m.dt_fine);
+  f.set_attr(s, "dt_fraction", m.dt_fraction);
+  f.set_attr(s, "kappa", m.kappa);
+  f.set_attr(s, "wall_seconds", m.wall_seconds);
+  f.set_attr(s, "SLURM_JOB_ID", m.slurm_job_id);
+  f.set_attr(s, "n_inserted", m.n_inserted);
+  f.set_attr(s, "n_never_reached_band", m.n_never_reached_band);
+  f.set_attr(s, "n_left_upward", m.n_left_upward);
+  f.set_attr(s, "n_escaped", m.n_escaped);
+  f.set_attr(s, "n_inside_at_end", m.n_inside_at_end);
+  f.set_attr(s, "n_trap_events", m.n_trap_events);
+  f.set_attr(s, "simulated_time", m.simulated_time);
+  f.set_attr(s, "max_fine_overlap_ratio", m.max_fine_overlap_ratio);
+  f.set_attr(s, "overlap_bound", m.overlap_bound);
+  f.set_attr(s, "units",
+             "d m, g m/s^2, gamma_dot 1/s, v_p v_p_stderr v_rms v_rms_bed m/s (v_p < 0 downward), "
+             "mean_trap_time s, P0 Pa, fine_density kg/m^3, dt_bed dt_fine s, wall_seconds s, "
+             "simulated_time s; *_star scaled by sqrt(d/g) or sqrt(g d) (v_p_star = -v_p/sqrt(g d)); "
+             "overlap ratios of the smaller radius (max_fine_overlap_ratio: tracer fines, NaN in two-way "
+             "where fines are in max_overlap_ratio)");
+}
+
+std::string summary_json(const ShearSummary& m) {
+  io::JsonLine j;
+  j.add("stage", "shear")
+      .add("R", m.R).add("d", m.d).add("g", m.g).add("gamma_dot", m.gamma_dot)
+      .add("gamma_dot_star", m.gamma_dot_star).add("v_p", m.v_p).add("v_p_star", m.v_p_star)
+      .add("v_p_stderr", m.v_p_stderr).add("v_p_star_stderr", m.v_p_star_stderr)
+      .add("v_rms", m.v_rms).add("v_rms_star", m.v_rms_star)
+      .add("v_rms_star_stderr", m.v_rms_star_stderr).add("v_rms_bed", m.v_rms_bed)
+      .add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
+      .add("mean_trap_time", m.mean_trap_time).add("phi", m.phi).add("P0", m.P0)
+      .add("restitution_bed_fine", m.restitution_bed_fine).add("fine_density", m.fine_density)
+      .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio)
+      .add("dt_bed", m.dt_bed).add("dt_fine", m.dt_fine).add("dt_fraction", m.dt_fraction)
+      .add("kappa", m.kappa).add("wall_seconds", m.wall_seconds).add("SLURM_JOB_ID", m.slurm_job_id)
+      .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
+      .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped)
+      .add("n_inside_at_end", m.n_inside_at_end).add("n_trap_events", m.n_trap_events)
+      .add("simulated_time", m.simulated_time).add("max_fine_overlap_ratio", m.max_fine_overlap_ratio)
+      .add("overlap_bound", m.overlap_bound);
+  return j.str();
+}
+
+void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) const {
+  write_state(f, s_);
+  const std::string g = "/shear_state";
+  for (const auto& [name, value] : defining_options(options_)) f.set_attr(g, "option" + name, value);
+  f.set_attr(g, "size_ratio", options_.size_ratio);
+  f.set_attr(g, "coupling", coupling_name(options_.coupling));
+  f.set_attr(g, "passes", options_.passes);
+  f.set_attr(g, "max_time", options_.max_time);
+  f.set_attr(g, "active_fines", options_.active_fines);
+  f.set_attr(g, "band_low", options_.band_low);
+  f.set_attr(g, "band_high", options_.band_high);
+  f.set_attr(g, "sample_interval_option", options_.sample_interval);
+  f.set_attr(g, "trap_window_option", options_.trap_window);
+  f.set_attr(g, "trap_fraction", options_.trap_fraction);
+  f.set_attr(g, "fine_skin_option", options_.fine_skin);
+  f.set_attr(g, "batches", std::int64_t(options_.batches));
+  f.set_attr(g, "interpolation", interpolation_name(options_.interpolation));
+  f.set_attr(g, "fine_radius", fine_radius_);
+  f.set_attr(g, "fine_mass", fine_mass_);
+  f.set_attr(g, "fine_density", fine_density_);
+  f.set_attr(g, "wall_seconds", wall_seconds_before_ + wall_seconds_this_process);
+  f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
+  measurement_.write(f, g + "/measurement");
+  if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
+}
+
+ShearRun ShearRun::from_checkpoint(const h5::File& f) {
+  ShearRun r;
+  r.s_ = read_state(f, {"shear-checkpoint"});
+  const std::string g = "/shear_state";
+  if (!f.exists(g)) throw Error(f.path() + " holds no shear-stage state");
+  ShearOptions& o = r.options_;
+  o.size_ratio = f.attr_double(g, "size_ratio");
+  o.coupling = parse_coupling(f.attr_string(g, "coupling"));
+  o.passes = f.attr_int(g, "passes");
+  o.max_time = f.attr_double(g, "max_time");
+  o.active_fines = f.attr_int(g, "active_fines");
+  o.band_low = f.attr_double(g, "band_low");
+  o.band_high = f.attr_double(g, "band_high");
+  o.sample_interval = f.attr_double(g, "sample_interval_option");
+  o.trap_window = f.attr_double(g, "trap_window_option");
+  o.trap_fraction = f.attr_double(g, "trap_fraction");
+  o.fine_skin = f.attr_double(g, "fine_skin_option");
+  o.batches = std::size_t(f.attr_int(g, "batches"));
+  o.interpolation = parse_interpolation(f.attr_string(g, "interpolation"));
+  o.threads = r.s_.params.threads;
+  // The overrides as they were given, for the resume check.
+  auto given = [&](const std::string& name) -> std::optional<double> {
+    const std::string v = f.attr_string(g, "option" + name);
+    if (v == "input's") return std::nullopt;
+    return std::stod(v);
+  };
+  o.gamma_dot = given("--gamma-dot");
+  o.overburden_pressure = given("--P0");
+  o.kappa = given("--kappa");
+  o.dt_fraction = given("--dt-fraction");
+  o.fine_density = given("--fine-density");
+  o.restitution_bed_fine = given("--restitution-bed-fine");
+  o.friction_bed_fine = given("--friction-bed-fine");
+  const std::string integrator = f.attr_string(g, "option--integrator");
+  if (integrator != "input's") o.integrator = parse_integrator(integrator);
+  const std::string seed = f.attr_string(g, "option--seed");
+  if (seed != "input's") o.seed = std::stoull(seed);
+  validate(o);
+  r.fine_radius_ = f.attr_double(g, "fine_radius");
+  r.fine_mass_ = f.attr_double(g, "fine_mass");
+  r.fine_density_ = f.attr_double(g, "fine_density");
+  r.wall_seconds_before_ = f.attr_double(g, "wall_seconds");
+  r.measurement_.read(f, g + "/measurement");
+  const std::size_t n = std::size_t(o.active_fines);
+  if (o.coupling == Coupling::Tracer) {
+    r.tracer_.read(f, "/tracer", r.s_);
+    if (r.tracer_.size() != n) throw Error(f.path() + ": the tracer holds a different number of fines");
+  } else {
+    for (std::size_t k = 0; k < r.s_.particles.size(); ++k)
+      if (r.s_.particles.kind_of(k) == Kind::Fine) r.fine_index_.push_back(k);
+    if (r.fine_index_.size() != n) throw Error(f.path() + ": the System holds a different number of fines");
+  }
+  if (r.measurement_.slots() != n) throw Error(f.path() + ": inconsistent number of fine slots");
+  r.y_before_.assign(n, 0.0);
+  return r;
+}
+
+void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
+  write_state(f, s_);
+  if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
+  const Results r = results();
+  write_pass_records(f, "/passes", r.passes);
+  // /trapping/duration: the events mean_trap_time averages (released, started inside the
+  // band); /trapping/all: every event, censored and outside the band included.
+  std::vector<double> counted;
+  for (const auto& e : r.traps)
+    if (e.released && e.in_band) counted.push_back(e.duration);
+  f.write("/trapping/duration", counted, "s (released trapping events that started inside the band)");
+  std::vector<double> start, duration, height;
+  std::vector<std::int32_t> released, in_band;
+  std::vector<std::int64_t> pass;
+  for (const auto& e : r.traps) {
+    start.push_back(e.start_time), duration.push_back(e.duration), height.push_back(e.height);
+    released.push_back(e.released), in_band.push_back(e.in_band), pass.push_back(e.pass);
+  }
+  f.write("/trapping/all/duration", duration, "s");
+  f.write("/trapping/all/start_time", start, "s");
+  f.write("/trapping/all/height", height, "m (above the bottom plane, where the trap started)");
+  f.write("/trapping/all/released", released, "1 (0: still trapped when its pass ended)");
+  f.write("/trapping/all/in_band", in_band, "1 (started inside the band)");
+  f.write("/trapping/all/pass", pass, "1 (index into /passes)");
+  const auto& ms = measurement_.settings();
+  f.set_attr("/trapping", "window", ms.trap_window);
+  f.set_attr("/trapping", "threshold", ms.trap_threshold);
+  f.set_attr("/trapping", "units", "window s, threshold m");
+  f.set_attr("/trapping", "rule",
+             "trapped while |y(t) - y(t - window)| < threshold at checks every window/8; an event "
+             "runs from the start of its first trapped window to its last trapped check");
+  f.write("/depth/time", r.depth_time, "s (since insertion, bin centre)");
+  f.write("/depth/mean_depth", r.depth_mean, "m (below the insertion height)");
+  f.write("/depth/count", r.depth_count, "1 (pass samples in the bin)");
+  measurement_.write_samples(f, "/samples");
+  f.set_attr("/samples", "interval", ms.sample_interval);
+  f.set_attr("/samples", "units", "interval s");
+  f.set_attr("/statistics", "v_p", "total band displacement / total band residence time over all passes");
+  f.set_attr("/statistics", "standard_error",
+             "delete-one-batch jackknife over contiguous batches: passes in order of band entry for "
+             "v_p and v_rms, samples in time order for v_rms_bed");
+  f.set_attr("/statistics", "batches", std::int64_t(ms.batches));
+  f.set_attr("/statistics", "v_p_passes_used", std::int64_t(r.v_p.samples));
+  f.set_attr("/statistics", "v_rms_stderr", r.v_rms.standard_error);
+  f.set_attr("/statistics", "v_rms_bed_stderr", r.v_rms_bed.standard_error);
+  f.set_attr("/statistics", "band_low", ms.band_low);
+  f.set_attr("/statistics", "band_high", ms.band_high);
+  f.set_attr("/statistics", "units", "v_rms_stderr m/s; band fractions of h");
+  if (options_.coupling == Coupling::Tracer) {
+    f.set_attr("/tracer", "substeps_per_bed_step", tracer_.substeps());
+  }
+  write_summary(f, summary);
+}
+
+}  // namespace percola::percolation

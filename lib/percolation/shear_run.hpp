@@ -1,0 +1,150 @@
+#pragma once
+// One shear-stage run (SPEC sections 5-6): fines of diameter d/R dropped, one after the
+// other, into a sheared (or static) bed, recorded through the measurement band and
+// re-inserted at the top, until a number of passes or a simulated time is reached.
+//
+// Coupling (SPEC section 5):
+// - two-way: the fines are System particles of kind Fine, pushing back on the bed; the
+//   whole System steps at the fine's timestep (the smallest integrated particle's).
+// - tracer: the bed steps alone at its own timestep; the fines are sub-cycled against it
+//   (tracer.hpp), feel it and do not act on it.
+// Insertion (SPEC section 5): centre 1.01 fine radii below the top plane, at a uniformly
+// random (x, z) (the System's generator) where the fine overlaps no bed or wall particle,
+// x velocity the top wall's prescribed one, no vertical or spanwise velocity, no spin.
+#include <cstdint>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "integrate/system.hpp"
+#include "io/hdf5_file.hpp"
+#include "percolation/measurement.hpp"
+#include "percolation/tracer.hpp"
+
+namespace percola::percolation {
+
+enum class Coupling { TwoWay, Tracer };
+const char* coupling_name(Coupling c);
+Coupling parse_coupling(const std::string& name);
+
+struct ShearOptions {
+  double size_ratio = 5;                 // R = d / d_f
+  Coupling coupling = Coupling::TwoWay;
+  std::int64_t passes = 100;             // completed passes that end the run (0: time only)
+  double max_time = 100;                 // simulated s after the start
+  std::int64_t active_fines = 1;         // fines in the bed at once
+  double band_low = 0.2, band_high = 0.8;  // fractions of h above the bottom plane
+  // Overrides of the input's values (unset: keep the input's).
+  std::optional<double> gamma_dot, overburden_pressure, kappa, dt_fraction;
+  std::optional<double> fine_density, restitution_bed_fine, friction_bed_fine;
+  std::optional<Integrator> integrator;
+  std::optional<std::uint64_t> seed;     // reseeds the System's generator
+  int threads = 1;
+  double sample_interval = 0;            // s; 0: 0.1 sqrt(d/g)
+  double trap_window = 5;                // in units of the fine's collision time sqrt(d_f/g)
+  double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
+  double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
+  std::size_t batches = 20;              // batches of the jackknife standard errors
+  BedInterpolation interpolation = BedInterpolation::Hermite;  // tracer only
+};
+
+// Throws a one-line Error naming the first bad option.
+void validate(const ShearOptions& o);
+
+// The /summary attributes and the JSON line (SPEC section 10; lib/fit/inputs.cpp reads them).
+struct ShearSummary {
+  double R = 0, d = 0, g = 0, gamma_dot = 0, gamma_dot_star = 0;
+  double v_p = 0, v_p_star = 0, v_p_stderr = 0, v_p_star_stderr = 0;
+  double v_rms = 0, v_rms_star = 0, v_rms_star_stderr = 0, v_rms_bed = 0, v_rms_bed_star = 0;
+  std::int64_t n_passes = 0;
+  double mean_trap_time = 0, phi = 0, P0 = 0, restitution_bed_fine = 0, fine_density = 0;
+  std::string coupling;
+  double max_overlap_ratio = 0, dt_bed = 0, dt_fine = 0, dt_fraction = 0, kappa = 0;
+  double wall_seconds = 0;
+  std::string slurm_job_id;
+  // Counts of SPEC section 6 and the run's extent.
+  std::int64_t n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0, n_escaped = 0,
+               n_inside_at_end = 0, n_trap_events = 0;
+  double simulated_time = 0;
+  double max_fine_overlap_ratio = 0;  // largest overlap of a fine / its radius
+  double overlap_bound = 0;           // the System's invariant bound (set by the stage)
+};
+
+void write_summary(h5::File& f, const ShearSummary& s);
+std::string summary_json(const ShearSummary& s);
+
+// A centre for a fine of radius r just below the top plane where it overlaps no bed or wall
+// particle (SPEC section 5), drawn with `rng`; throws if none is found.
+struct InsertionPoint {
+  double x = 0, y = 0, z = 0;
+};
+InsertionPoint find_insertion_point(const System& s, double r, std::mt19937_64& rng);
+
+// Removes every fine (and its contact histories) from a System.
+void remove_fines(System& s);
+
+class ShearRun {
+ public:
+  ShearRun(System bed, const ShearOptions& options);
+  // Continues the run saved by write_checkpoint().
+  static ShearRun from_checkpoint(const h5::File& f);
+
+  // One step of the System (two-way) or one bed step with its fine sub-steps (tracer),
+  // then the band bookkeeping, re-insertions, trap checks and samples that fall due.
+  void advance();
+  bool finished() const;
+  void run();  // advance() until finished()
+  double elapsed() const { return s_.time - measurement_.start_time(); }
+  double progress() const;  // fraction done, by passes or time, whichever is further
+
+  const System& system() const { return s_; }
+  const ShearOptions& options() const { return options_; }
+  const TracerFines& tracer() const { return tracer_; }
+  const PercolationMeasurement& measurement() const { return measurement_; }
+  PercolationMeasurement& measurement() { return measurement_; }
+  std::size_t fine_count() const { return std::size_t(options_.active_fines); }
+  double fine_y(std::size_t k) const;
+  double fine_vy(std::size_t k) const;
+  Vec3d fine_position(std::size_t k) const;  // inside the periodic box up to the skin (m)
+  double fine_radius() const { return fine_radius_; }
+  double dt_fine() const;
+  double dt_bed() const { return s_.params.dt; }
+
+  Results results() const { return measurement_.results(s_.time); }
+  ShearSummary summary(double wall_seconds_this_process) const;
+
+  // Run length may change on resume (continuing to more passes or a later time).
+  void set_run_length(std::int64_t passes, double max_time);
+  // Throws if `o` asks for a different run than the one in the checkpoint.
+  void check_resume_compatible(const ShearOptions& o) const;
+  double wall_seconds_before() const { return wall_seconds_before_; }
+  void set_wall_seconds_before(double s) { wall_seconds_before_ = s; }
+  void set_threads(int threads) { s_.params.threads = threads; }
+
+  // The complete state (System, fines, accumulators) into an open file; the caller adds
+  // provenance and commits.
+  void write_checkpoint(h5::File& f, double wall_seconds_this_process) const;
+  // The stage output: final System (a valid checkpoint), passes, trapping, depth, samples,
+  // summary.
+  void write_output(h5::File& f, const ShearSummary& summary) const;
+
+ private:
+  ShearRun() = default;
+  void insert(std::size_t k);
+  void after_step(double t0);
+  void band_limits(double& lo, double& hi) const;
+  double wall_x_velocity() const;
+
+  System s_;
+  ShearOptions options_;
+  TracerFines tracer_;
+  BedStepStart start_;
+  PercolationMeasurement measurement_;
+  std::vector<std::size_t> fine_index_;  // two-way: System index of each fine
+  std::vector<double> y_before_;
+  double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
+  double wall_seconds_before_ = 0;
+};
+
+}  // namespace percola::percolation

@@ -1,0 +1,74 @@
+#include "percolation/statistics.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+namespace percola::percolation {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Delete-one-batch jackknife of an estimator of K summed components. `parts[i]` holds the
+// K components of weighted sample i (time order); `estimator` maps K totals to the value.
+template <std::size_t K, class Estimator>
+Estimate batch_jackknife(const std::vector<std::array<double, K>>& parts, std::size_t batches,
+                         Estimator estimator) {
+  Estimate e;
+  const std::size_t n = parts.size();
+  e.samples = n;
+  std::array<double, K> total{};
+  for (const auto& p : parts)
+    for (std::size_t c = 0; c < K; ++c) total[c] += p[c];
+  e.value = n > 0 ? estimator(total) : kNaN;
+  const std::size_t B = std::min(batches, n);
+  e.batches = B;
+  if (B < 2) {
+    e.standard_error = kNaN;
+    return e;
+  }
+  std::vector<double> leave_one_out(B);
+  for (std::size_t b = 0; b < B; ++b) {
+    // Batch b holds samples [b n / B, (b + 1) n / B): sizes differ by at most one.
+    std::array<double, K> batch{};
+    for (std::size_t i = b * n / B; i < (b + 1) * n / B; ++i)
+      for (std::size_t c = 0; c < K; ++c) batch[c] += parts[i][c];
+    std::array<double, K> rest{};
+    for (std::size_t c = 0; c < K; ++c) rest[c] = total[c] - batch[c];
+    leave_one_out[b] = estimator(rest);
+  }
+  double mean = 0;
+  for (double v : leave_one_out) mean += v;
+  mean /= double(B);
+  double ss = 0;
+  for (double v : leave_one_out) ss += (v - mean) * (v - mean);
+  e.standard_error = std::sqrt(double(B - 1) / double(B) * ss);
+  return e;
+}
+
+}  // namespace
+
+Estimate ratio_of_sums(const std::vector<double>& numerator, const std::vector<double>& denominator,
+                       std::size_t batches) {
+  std::vector<std::array<double, 2>> parts;
+  for (std::size_t i = 0; i < numerator.size() && i < denominator.size(); ++i)
+    if (denominator[i] > 0) parts.push_back({numerator[i], denominator[i]});
+  return batch_jackknife<2>(parts, batches, [](const std::array<double, 2>& t) {
+    return t[1] > 0 ? t[0] / t[1] : kNaN;
+  });
+}
+
+Estimate rms_about_mean(const std::vector<double>& count, const std::vector<double>& sum,
+                        const std::vector<double>& sum_of_squares, std::size_t batches) {
+  std::vector<std::array<double, 3>> parts;
+  for (std::size_t i = 0; i < count.size(); ++i)
+    if (count[i] > 0) parts.push_back({count[i], sum[i], sum_of_squares[i]});
+  return batch_jackknife<3>(parts, batches, [](const std::array<double, 3>& t) {
+    if (!(t[0] > 0)) return kNaN;
+    const double mean = t[1] / t[0];
+    return std::sqrt(std::max(0.0, t[2] / t[0] - mean * mean));
+  });
+}
+
+}  // namespace percola::percolation

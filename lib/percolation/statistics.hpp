@@ -1,0 +1,37 @@
+#pragma once
+// Estimators with standard errors that stay honest for correlated samples (SPEC section 6).
+//
+// Both estimators below are nonlinear in sums over samples (a ratio of sums, the root of
+// a variance), and neighbouring samples are correlated: fines in the bed at the same time
+// see the same pores, and successive velocity samples of one fine see the same cage. The
+// standard error is therefore a delete-one-batch jackknife over contiguous batches
+// ("batch means"): the samples, in time order, are cut into B batches of nearly equal
+// size, each batch is left out in turn, and the spread of the B leave-one-out estimates
+// gives the variance, (B-1)/B sum (theta_(b) - mean theta_(.))^2. Batches far longer than
+// the correlation time are nearly independent, so correlations inside a batch cost no
+// honesty; B = 20 by default.
+#include <cstddef>
+#include <vector>
+
+namespace percola::percolation {
+
+struct Estimate {
+  double value = 0;
+  double standard_error = 0;  // NaN when fewer than two samples carry weight
+  std::size_t samples = 0;  // samples with weight (passes with band time, samples with fines)
+  std::size_t batches = 0;
+};
+
+// sum(numerator) / sum(denominator), e.g. v_p = total vertical displacement in the band /
+// total residence time, one entry per pass in order of band entry. Entries with zero
+// denominator carry no weight and are skipped. NaN value when no entry carries weight.
+Estimate ratio_of_sums(const std::vector<double>& numerator, const std::vector<double>& denominator,
+                       std::size_t batches);
+
+// Root mean square about the mean, sqrt(S2/N - (S1/N)^2), from per-sample aggregates in
+// time order: count n_i, sum of values s1_i, sum of squares s2_i (each fine or bed particle
+// in the band counts once per sample). Samples with n_i = 0 carry no weight.
+Estimate rms_about_mean(const std::vector<double>& count, const std::vector<double>& sum,
+                        const std::vector<double>& sum_of_squares, std::size_t batches);
+
+}  // namespace percola::percolation

@@ -1,0 +1,103 @@
+// Static beds (gamma_dot = 0), SPEC sections 6 and 9:
+// - above the free-sifting threshold (R = 8) every fine crosses the band, at the static
+//   percolation velocity v_ps* = c1 = 0.09 sqrt(R) of the published study;
+// - below it (R = 3) fines are trapped within a few bed diameters of the top: the mean
+//   depth below insertion saturates and no fine reaches the band.
+// A static bed barely moves, so the tracer coupling (cheap) is exact up to the fine's push
+// on the bed; the two-way coupling is compared with it in test_coupling.cpp.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "shear_test_util.hpp"
+
+namespace percola::percolation {
+namespace {
+
+TEST(StaticBed, FreeSiftingAtR8MatchesC1) {
+  System bed = testing::prepared_bed(1);
+  const double d = bed.box.d, g = bed.params.gravity;
+  ShearOptions o;
+  o.size_ratio = 8;
+  o.coupling = Coupling::Tracer;
+  o.gamma_dot = 0.0;
+  o.passes = 20;
+  o.active_fines = 4;
+  o.max_time = 20;
+  o.seed = 3;
+  ShearRun run(std::move(bed), o);
+  run.run();
+  const ShearSummary m = run.summary(0);
+  const Results r = run.results();
+  const double c1 = 0.09 * std::sqrt(o.size_ratio);
+  std::printf("static bed, R = 8: v_p* = %.4f +- %.4f (c1 = 0.09 sqrt(R) = %.4f), v_rms* = %.3f, "
+              "phi = %.4f, %lld passes in %.2f s, mean trap time %.4f s over %lld events\n",
+              m.v_p_star, m.v_p_star_stderr, c1, m.v_rms_star, m.phi, (long long)m.n_passes,
+              m.simulated_time, m.mean_trap_time, (long long)m.n_trap_events);
+
+  // Every fine crosses: all finished passes completed; those still in flight at the end are
+  // younger than a few crossing times.
+  EXPECT_EQ(m.n_passes, o.passes);
+  EXPECT_EQ(m.n_escaped, 0);
+  std::vector<double> crossing;
+  for (const auto& p : r.passes)
+    if (p.status == PassStatus::Completed) crossing.push_back(p.end_time - p.insert_time);
+  std::sort(crossing.begin(), crossing.end());
+  ASSERT_FALSE(crossing.empty());
+  const double median = crossing[crossing.size() / 2];
+  for (const auto& p : r.passes)
+    if (p.status != PassStatus::Completed) EXPECT_LT(p.end_time - p.insert_time, 3 * median) << "a fine is stuck";
+  EXPECT_EQ(int(r.passes.size()), o.passes + o.active_fines);
+
+  // c1 = 0.09 sqrt(R) is the published fit over static beds at phi ~ 0.58 and e = 0.8; here
+  // a 6 x 5 d box only ~10 d high, with the band 2 d from each rough wall. Allow 25 %: ~10 %
+  // scatter of the published fit, ~10 % for the small bed, and twice the standard error.
+  EXPECT_NEAR(m.v_p_star, c1, 0.25 * c1);
+  EXPECT_LT(m.v_p_star_stderr, 0.1 * m.v_p_star);
+  EXPECT_NEAR(m.v_p_star, -m.v_p / std::sqrt(g * d), 1e-12);
+}
+
+TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
+  // A taller bed (h about 19 d), so that the band starts about 4 d below the top plane.
+  System bed = testing::prepared_bed(1, 16);
+  const double d = bed.box.d;
+  ShearOptions o;
+  o.size_ratio = 3;
+  o.coupling = Coupling::Tracer;
+  o.gamma_dot = 0.0;
+  o.passes = 0;
+  o.active_fines = 8;
+  o.max_time = 0.6;
+  o.seed = 5;
+  ShearRun run(std::move(bed), o);
+  run.run();
+  const ShearSummary m = run.summary(0);
+  const Results r = run.results();
+  ASSERT_GT(r.depth_time.size(), 10u);
+  auto depth_at = [&](double age) {
+    std::size_t b = 0;
+    while (b + 1 < r.depth_time.size() && r.depth_time[b] < age) ++b;
+    return r.depth_mean[b] / d;
+  };
+  const double late = depth_at(0.58), middle = depth_at(0.3), early = depth_at(0.05);
+  std::printf("static bed, R = 3: mean depth below insertion %.3f d at 0.05 s, %.3f d at 0.3 s, "
+              "%.3f d at 0.58 s; %lld of %lld fines never reached the band; %zu trap events\n",
+              early, middle, late, (long long)m.n_never_reached_band, (long long)m.n_inserted, r.traps.size());
+  // Counts: nobody reaches the band (0.8 h, about 4 d below the top plane).
+  EXPECT_EQ(m.n_passes, 0);
+  EXPECT_EQ(m.n_never_reached_band, m.n_inserted);
+  EXPECT_EQ(m.n_inserted, o.active_fines);
+  EXPECT_TRUE(std::isnan(m.v_p)) << "no band residence, so no v_p";
+  // Saturation within a few bed diameters: no deeper after the first 0.3 s, and every fine
+  // is held (a censored trapping event open at the end).
+  EXPECT_LT(late, 3.0);
+  EXPECT_LT(late - middle, 0.05);
+  int open_traps = 0;
+  for (const auto& e : r.traps) open_traps += !e.released;
+  EXPECT_EQ(open_traps, o.active_fines);
+}
+
+}  // namespace
+}  // namespace percola::percolation
