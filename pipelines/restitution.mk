@@ -1,0 +1,12 @@
+# restitution: the bed-fine restitution from 0.2 to 1 at R = 5 and 7 (published Fig. 3c).
+PREPARE_OPTS := --seed 1
+RATIOS       := 5 7
+GDSTARS      := 0.03 0.1 0.4 1
+VARIANTS     := e0.2 e0.4 e0.6 e0.8 e1.0
+SHEAR_OPTS   := --coupling tracer --passes 500 --max-time 100 --active-fines 16
+SHEAR_OPTS_e0.2 := --restitution-bed-fine 0.2
+SHEAR_OPTS_e0.4 := --restitution-bed-fine 0.4
+SHEAR_OPTS_e0.6 := --restitution-bed-fine 0.6
+SHEAR_OPTS_e0.8 := --restitution-bed-fine 0.8
+SHEAR_OPTS_e1.0 := --restitution-bed-fine 1.0
+THROATS_GDSTARS := 0.1

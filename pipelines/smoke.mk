@@ -1,0 +1,10 @@
+# smoke (the default study): a small box, size ratios on either side of the free-sifting
+# threshold, a static run and five shear rates per R (two at gd* >= 0.4, so that the
+# high-shear laws have points), enough passes for error bars. About 20 minutes on 2 cores.
+PREPARE_OPTS := --lx 10 --lz 6 --height 12 --seed 1
+EQ_OPTS      := --spinup-strain 1 --window-strain 0.5 --verify-strain 3
+RATIOS       := 3 8
+GDSTARS      := 0.03 0.1 0.2 0.5 1
+SHEAR_OPTS   := --coupling tracer --passes 100 --max-time 5 --active-fines 8
+THROATS_GDSTARS := 0.03 0.1
+CHECKPOINT_EVERY := 0.5
