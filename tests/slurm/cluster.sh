@@ -19,6 +19,7 @@ slurm_install() {
 slurm_start() {
   SLURM_DIR=$(mkdir -p "$1" && cd "$1" && pwd)
   mkdir -p "$SLURM_DIR"/{state,spool,log}
+  chmod 0755 "$SLURM_DIR"
   # munge: its own socket and PID file in the scratch folder, as the munge user.
   mkdir -p "$SLURM_DIR/munge" /run/munge
   chown munge:munge "$SLURM_DIR/munge" /run/munge

@@ -12,6 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=/usr/bin/python3
 work=$(mktemp -d /tmp/percola-slurm.XXXXXX)
+chmod 0755 "$work"  # munged runs as the munge user and needs to reach its folder
 source tests/slurm/cluster.sh
 cleanup() { slurm_stop; rm -rf "$work"; }
 trap cleanup EXIT
