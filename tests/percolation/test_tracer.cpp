@@ -196,5 +196,27 @@ TEST(Tracer, NeighbourListNeverMissesAContact) {
   EXPECT_GT(run.tracer().stats().list_builds, 100u);
 }
 
+TEST(Tracer, OneAndTwoThreadsAreBitIdentical) {
+  // Fines never meet each other, so the threads split them without changing any sum.
+  const System bed = testing::sheared_bed(4.43, 0.05);
+  std::vector<double> y[2], wz[2];
+  for (int threads : {1, 2}) {
+    ShearOptions o;
+    o.size_ratio = 6;
+    o.coupling = Coupling::Tracer;
+    o.passes = 0;
+    o.max_time = 0.01;
+    o.active_fines = 8;
+    o.seed = 5;
+    o.threads = threads;
+    ShearRun run(bed, o);
+    run.run();
+    y[threads - 1] = run.tracer().y;
+    wz[threads - 1] = run.tracer().wz;
+  }
+  EXPECT_EQ(y[0], y[1]);
+  EXPECT_EQ(wz[0], wz[1]);
+}
+
 }  // namespace
 }  // namespace percola::percolation
