@@ -12,6 +12,7 @@
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
 #include "io/json.hpp"
+#include "io/stage.hpp"
 #include "io/progress.hpp"
 #include "scene/liggghts_dump.hpp"
 #include "scene/scene.hpp"
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
                  "write a CSV time series (step, time, bed kinetic energy per particle, top-wall stresses, band phi, gap) to this file");
   app.add_option("--sample-every", sample_every, "steps between samples, with --samples")->capture_default_str()->check(CLI::Range(1, 1 << 30));
   app.set_config("--config");
+  io::last_value_wins(app);
   CLI11_PARSE(app, argc, argv);
 
   try {

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_flag("--quiet", quiet, "no progress on stderr");
   app.set_config("--config");
+  io::last_value_wins(app);
   CLI11_PARSE(app, argc, argv);
 
   return io::run_stage("equilibrate", [&]() -> int {

@@ -19,6 +19,7 @@
 #include "fit/study.hpp"
 #include "io/hdf5_file.hpp"
 #include "io/provenance.hpp"
+#include "io/stage.hpp"
 
 namespace {
 
@@ -118,6 +119,7 @@ int main(int argc, char** argv) {
   app.set_config("--config", "", "CLI11 config file (TOML/INI); command-line options win");
 
   try {
+    percola::io::last_value_wins(app);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help

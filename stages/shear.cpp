@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists (same options)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
   app.set_config("--config");
+  io::last_value_wins(app);
   CLI11_PARSE(app, argc, argv);
 
   return io::run_stage("shear", [&]() -> int {

@@ -90,6 +90,7 @@ int main(int argc, char** argv) {
   app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
 
   try {
+    io::last_value_wins(app);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help
