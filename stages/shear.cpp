@@ -137,12 +137,14 @@ int main(int argc, char** argv) {
     summary.overlap_bound = guard.overlap_bound();
     if (!std::isfinite(summary.v_p))
       std::fprintf(stderr, "percola-shear: warning: no fine entered the band, v_p is undefined (NaN)\n");
-    if (summary.max_fine_overlap_ratio > guard.overlap_bound())
+    const double fine_bound =
+        overlap_bound > 0 ? overlap_bound : default_fine_overlap_bound(run->system(), run->fine_radius());
+    if (summary.max_fine_overlap_ratio > fine_bound)
       std::fprintf(stderr,
-                   "percola-shear: warning: tracer fines were pressed to an overlap of %.3g of their radius (bound "
-                   "%.3g) in closing throats: the tracer neglects their reaction on the bed; compare with "
-                   "--coupling two-way at this R\n",
-                   summary.max_fine_overlap_ratio, guard.overlap_bound());
+                   "percola-shear: warning: tracer fines were pressed to an overlap of %.3g of their radius (a "
+                   "fine contact's bound: %.3g) in closing throats: the tracer neglects their reaction on the bed; "
+                   "compare with --coupling two-way at this R\n",
+                   summary.max_fine_overlap_ratio, fine_bound);
     auto f = h5::File::create(out);
     io::write_provenance(f, "shear", config);
     run->write_output(f, summary);

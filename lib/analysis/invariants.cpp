@@ -7,26 +7,54 @@
 
 namespace percola {
 
+namespace {
+// The largest load in the scene on one sphere (N): the overburden P0 plus the bed's own
+// weight, on the area d^2 of one sphere.
+double scene_load(const System& s) {
+  const auto& bed = s.material.kind[int(Kind::Bed)];
+  const double d = s.box.d;
+  const double weight = bed.density * 0.6 * s.params.gravity * s.gap();
+  return (std::max(0.0, s.overburden_pressure()) + weight) * d * d;
+}
+
+// Hertz: F = (4/3) Y* sqrt(R*) delta^(3/2), solved for delta.
+double hertz_overlap(double load, double ystar, double rstar) {
+  return std::pow(3 * load / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0);
+}
+}  // namespace
+
 double default_overlap_bound(const System& s) {
   const auto& bed = s.material.kind[int(Kind::Bed)];
-  const double d = s.box.d, r = 0.5 * d;
-  const double weight = bed.density * 0.6 * s.params.gravity * s.gap();
-  const double load = (std::max(0.0, s.overburden_pressure()) + weight) * d * d;  // N on one sphere
+  const double r = 0.5 * s.box.d;
   const double ystar = bed.youngs_modulus / (2 * (1 - bed.poisson * bed.poisson));
-  const double rstar = r / 2;
-  // Hertz: F = (4/3) Y* sqrt(R*) delta^(3/2).
-  const double delta = std::pow(3 * load / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0);
-  return std::max(0.1, 10 * delta / r);
+  return std::max(0.1, 10 * hertz_overlap(scene_load(s), ystar, r / 2) / r);
+}
+
+double default_fine_overlap_bound(const System& s, double fine_radius) {
+  const auto& bed = s.material.kind[int(Kind::Bed)];
+  const auto& fine = s.material.kind[int(Kind::Fine)];
+  const double r = 0.5 * s.box.d;
+  const double ystar = 1.0 / ((1 - bed.poisson * bed.poisson) / bed.youngs_modulus +
+                              (1 - fine.poisson * fine.poisson) / fine.youngs_modulus);
+  const double rstar = r * fine_radius / (r + fine_radius);
+  const double ratio = 10 * hertz_overlap(scene_load(s), ystar, rstar) / fine_radius;
+  return std::max(default_overlap_bound(s), std::min(kFineOverlapCap, ratio));
 }
 
 InvariantGuard::InvariantGuard(const System& s, const InvariantOptions& o) : o_(o) {
   bound_ = o.overlap_bound > 0 ? o.overlap_bound : default_overlap_bound(s);
+  explicit_bound_ = o.overlap_bound > 0;
   double m = 0;
   std::size_t n = 0;
   for (std::size_t k = 0; k < s.particles.size(); ++k)
     if (s.particles.kind_of(k) == Kind::Bed) m += s.particles.mass[k], ++n;
   energy_scale_ = m * s.params.gravity * s.box.d;
   last_check_ = s.step_count;
+}
+
+double InvariantGuard::fine_bound(const System& s, double fine_radius) {
+  if (fine_radius != fine_radius_) fine_radius_ = fine_radius, fine_bound_ = default_fine_overlap_bound(s, fine_radius);
+  return fine_bound_;
 }
 
 namespace {
@@ -45,22 +73,36 @@ void InvariantGuard::check(const System& s, bool force) {
   auto at = [&] { return " at step " + std::to_string(s.step_count) + " (t = " + std::to_string(s.time) + " s)"; };
   // The overlap bound every step: the force loop already keeps the largest ratio.
   if (s.stats.last_max_overlap_ratio > bound_ || !std::isfinite(s.stats.last_max_overlap_ratio)) {
-    // Find the worst pair to name it.
+    // Find the pair furthest beyond its own bound (a fine's contacts have theirs, see the
+    // header) to name it; the scan runs only when some overlap exceeds the bed's bound.
     const auto& P = s.pairs();
-    double worst = 0;
+    double worst = 0, worst_excess = 0, worst_bound = bound_;
     std::size_t a = 0, b = 0;
     for (std::size_t q = 0; q < P.size(); ++q) {
       const auto i = P.i[q], j = P.j[q];
       const double dx = p.x[i] - p.x[j] + P.shift_x[q], dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j] + P.shift_z[q];
-      const double ov = (p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz)) / std::min(p.radius[i], p.radius[j]);
-      if (ov > worst) worst = ov, a = i, b = j;
+      const double rmin = std::min(p.radius[i], p.radius[j]);
+      const double ov = (p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz)) / rmin;
+      if (!(ov > bound_) && std::isfinite(ov)) continue;
+      const bool fine = p.kind_of(i) == Kind::Fine || p.kind_of(j) == Kind::Fine;
+      const double pair_bound = fine && !explicit_bound_ ? fine_bound(s, rmin) : bound_;
+      const double excess = std::isfinite(ov) ? ov / pair_bound : INFINITY;
+      if (excess > worst_excess) worst_excess = excess, worst = ov, worst_bound = pair_bound, a = i, b = j;
     }
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "overlap %.3g of the smaller radius exceeds the bound %.3g", s.stats.last_max_overlap_ratio, bound_);
-    std::string who = worst > 0 ? " between " + where(s, a) + " and " + where(s, b) : " at a wall plane";
-    throw InvariantViolation(std::string(buf) + who + at() +
-                             "; likely causes: a timestep too large for the stiffness, or an overburden pressure too "
-                             "large for the particles' Young's modulus (raise --overlap-bound only if the physics demands it)");
+    // Every pair within its own bound (a loaded fine in two-way coupling): go on. A plane
+    // contact (no pair) beyond the bed's bound, or a non-finite ratio, stops the run.
+    const bool plane = worst_excess == 0;
+    if (!plane && worst_excess <= 1 && std::isfinite(s.stats.last_max_overlap_ratio)) {
+      max_fine_ratio_seen_ = std::max(max_fine_ratio_seen_, worst);
+    } else {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "overlap %.3g of the smaller radius exceeds the bound %.3g",
+                    plane ? s.stats.last_max_overlap_ratio : worst, plane ? bound_ : worst_bound);
+      std::string who = plane ? " at a wall plane" : " between " + where(s, a) + " and " + where(s, b);
+      throw InvariantViolation(std::string(buf) + who + at() +
+                               "; likely causes: a timestep too large for the stiffness, or an overburden pressure too "
+                               "large for the particles' Young's modulus (raise --overlap-bound only if the physics demands it)");
+    }
   }
   if (!force && s.step_count - last_check_ < o_.every) return;
   last_check_ = s.step_count;

@@ -30,6 +30,14 @@ struct InvariantOptions {
 // beyond Hertz theory's small-strain range; normal collisions and settling stay below it).
 double default_overlap_bound(const System& s);
 
+// A contact of a fine of radius r_f (two-way coupling) has its own default bound: the same
+// load pressed through a fine-bed contact, 10 times its static Hertz overlap relative to
+// r_f (larger than the bed's by about (d / d_f)^(4/3): a fine wedged in a throat carries a
+// bed particle's load on a far smaller contact), at least the bed's bound and at most
+// kFineOverlapCap of r_f. An explicit --overlap-bound applies to every contact.
+inline constexpr double kFineOverlapCap = 0.5;
+double default_fine_overlap_bound(const System& s, double fine_radius);
+
 class InvariantGuard {
  public:
   InvariantGuard() = default;
@@ -37,8 +45,13 @@ class InvariantGuard {
   // Checks when `every` steps have passed since the last check (or always if `force`).
   void check(const System& s, bool force = false);
   double overlap_bound() const { return bound_; }
+  // The largest overlap ratio of a fine's contact let through by its own (larger) bound.
+  double max_fine_ratio_seen() const { return max_fine_ratio_seen_; }
 
  private:
+  double fine_bound(const System& s, double fine_radius);
+  bool explicit_bound_ = false;
+  double fine_radius_ = -1, fine_bound_ = 0, max_fine_ratio_seen_ = 0;
   InvariantOptions o_;
   double bound_ = 0.1;
   double energy_scale_ = 0;

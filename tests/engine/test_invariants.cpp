@@ -76,6 +76,40 @@ TEST(Invariants, DefaultBoundFollowsTheLoad) {
   EXPECT_NEAR(default_overlap_bound(s), 10 * delta / 0.0025, 1e-12);
 }
 
+TEST(Invariants, AFineContactHasItsOwnBound) {
+  // A d/10 fine pressed into a bed sphere (two-way coupling). Under P0 = 1 kPa and the
+  // bed's weight the fine-bed bound is 10 static Hertz overlaps of that contact under the
+  // scene's load, relative to r_f: 0.5 (the cap) here, against 0.1 for two bed spheres.
+  const double d = 0.005, r = d / 2, rf = d / 20;
+  auto scene = [&](double fine_overlap, double bed_overlap_in_d) {
+    System s = test::empty_system(10 * d, 10 * d, 10 * d);
+    s.particles.add(7, Kind::Bed, r, test::sphere_mass(r), 5 * d, 5 * d, 5 * d);
+    s.particles.add(8, Kind::Fine, rf, test::sphere_mass(rf), 5 * d + r + rf - fine_overlap * rf, 5 * d, 5 * d);
+    s.particles.add(9, Kind::Bed, r, test::sphere_mass(r), 5 * d - d + bed_overlap_in_d * d, 5 * d, 5 * d);
+    s.set_overburden_pressure(1e3);
+    s.set_timestep_fraction(0.2);
+    s.initialise();
+    return s;
+  };
+  System s = scene(0.3, 0.0);
+  const double weight = 2500 * 0.6 * s.params.gravity * s.gap();
+  const double F = (1e3 + weight) * d * d, ystar = 5e7 / (2 * (1 - 0.09)), rstar = r * rf / (r + rf);
+  const double expected = 10 * std::pow(3 * F / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0) / rf;
+  EXPECT_DOUBLE_EQ(default_fine_overlap_bound(s, rf), std::min(0.5, std::max(0.1, expected)));
+  EXPECT_DOUBLE_EQ(default_overlap_bound(s), 0.1);
+  EXPECT_EQ(violation(s), "") << "a loaded fine at 0.3 r_f is within its bound";
+  // Beyond the fine's bound: stopped, both named.
+  const auto m = violation(scene(0.6, 0.0));
+  EXPECT_NE(m.find("exceeds the bound 0.5"), std::string::npos) << m;
+  EXPECT_NE(m.find("fine particle id 8"), std::string::npos) << m;
+  // A bed pair beyond the bed's bound is stopped although a fine is loaded more.
+  const auto b = violation(scene(0.3, 0.1));  // 0.1 d = 0.2 r
+  EXPECT_NE(b.find("exceeds the bound 0.1"), std::string::npos) << b;
+  EXPECT_NE(b.find("id 9"), std::string::npos) << b;
+  // An explicit bound applies to every contact.
+  EXPECT_NE(violation(scene(0.3, 0.0), {0.2}), "");
+}
+
 TEST(Invariants, EnergyGrowthInAnUndrivenSceneStopsTheStage) {
   // Settling at the full Rayleigh time is unstable for this stiffness: the stage must stop
   // through the energy invariant, say why, and leave a diagnostic checkpoint, not a bed.
