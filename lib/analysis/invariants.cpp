@@ -131,7 +131,13 @@ void InvariantGuard::check(const System& s, bool force) {
     const double e = s.total_energy() + t.mass * (0.5 * (t.vx * t.vx + t.vy * t.vy + t.vz * t.vz) + s.params.gravity * t.y) +
                      t.applied_force * t.y;
     if (!have_energy_ || e < lowest_energy_) lowest_energy_ = e, have_energy_ = true;
-    if (e - lowest_energy_ > o_.energy_tolerance * energy_scale_)
+    // Allowed: a small fraction of N m g d, plus the bounded oscillation of velocity
+    // Verlet's energy about its shadow energy, a fraction of order (omega dt)^2 of the
+    // energy stored in the springs (large under a load on soft particles). An instability
+    // grows exponentially and passes both within a few steps.
+    largest_elastic_ = std::max(largest_elastic_, s.elastic_energy());
+    const double allowed = o_.energy_tolerance * energy_scale_ + kVerletEnergyFraction * largest_elastic_;
+    if (e - lowest_energy_ > allowed)
       throw InvariantViolation("the total energy of an undriven scene grew by " + std::to_string((e - lowest_energy_) / energy_scale_) +
                                " N m g d" + at() + "; likely cause: the timestep is too large for the contact stiffness");
   }

@@ -20,7 +20,8 @@ class InvariantViolation : public Error {
 struct InvariantOptions {
   double overlap_bound = 0;         // largest overlap / smaller radius; 0: default_overlap_bound
   bool check_energy = false;        // only for undriven scenes (no shear, walls at rest)
-  double energy_tolerance = 1e-4;   // growth allowed, in units of N m g d (N bed particles)
+  double energy_tolerance = 1e-4;   // growth allowed, in units of N m g d (N bed particles),
+                                    // plus kVerletEnergyFraction of the largest elastic energy
   std::uint64_t every = 50;         // steps between checks
 };
 
@@ -36,6 +37,12 @@ double default_overlap_bound(const System& s);
 // bed particle's load on a far smaller contact), at least the bed's bound and at most
 // kFineOverlapCap of r_f. An explicit --overlap-bound applies to every contact.
 inline constexpr double kFineOverlapCap = 0.5;
+
+// The energy check allows, beyond its tolerance, this fraction of the largest elastic energy
+// stored in the contacts so far: velocity Verlet's energy oscillates about a conserved
+// shadow energy by a fraction of order (omega dt)^2 of the spring energy, without growing
+// (soft spheres settling under a load: test Prepare.SoftParticlesUnderALoad...).
+inline constexpr double kVerletEnergyFraction = 0.01;
 double default_fine_overlap_bound(const System& s, double fine_radius);
 
 class InvariantGuard {
@@ -51,7 +58,7 @@ class InvariantGuard {
  private:
   double fine_bound(const System& s, double fine_radius);
   bool explicit_bound_ = false;
-  double fine_radius_ = -1, fine_bound_ = 0, max_fine_ratio_seen_ = 0;
+  double fine_radius_ = -1, fine_bound_ = 0, max_fine_ratio_seen_ = 0, largest_elastic_ = 0;
   InvariantOptions o_;
   double bound_ = 0.1;
   double energy_scale_ = 0;

@@ -822,6 +822,12 @@ double System::total_energy() const {
          0.5 * p.inertia(k) * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]) +
          p.mass[k] * params.gravity * p.y[k];
   }
+  return e + elastic_energy();
+}
+
+double System::elastic_energy() const {
+  const auto& p = particles;
+  double e = 0;
   // Elastic energy of the Hertz springs, (8/15) Y* sqrt(R*) delta^(5/2), and of the
   // tangential springs, k_t |xi|^2 / 2.
   auto spring = [](const ContactLaw& L, double rstar, double ov, double xi2) {

@@ -118,6 +118,8 @@ class System {
   // Total mechanical energy of the integrated particles: kinetic, gravitational
   // (relative to y = 0) and elastic Hertz energy of every contact (J).
   double total_energy() const;
+  // The elastic part alone: normal and tangential springs of every contact (J).
+  double elastic_energy() const;
 
   // Forces from the current state (also advances contact histories by one dt).
   void compute_forces();

@@ -29,6 +29,19 @@ int run(const std::string& args) {
 
 const std::string kSmallBox = "--lx 8 --lz 6 --height 10 --quiet";
 
+TEST(Prepare, SoftParticlesUnderALoadSettleWithinTheEnergyCheck) {
+  // Y = 5e6 Pa spheres settling under P0 = 1064 Pa store much elastic energy in their
+  // contacts, and velocity Verlet's energy oscillates about its shadow energy by a small
+  // fraction of it (1.6e-4 N m g d here, above the check's fixed tolerance of 1e-4): the
+  // check allows 1 % of the largest elastic energy on top, so this bed settles, while a
+  // timestep that is really too large still stops (next test in test_invariants.cpp).
+  const auto out = tmp("soft.h5");
+  ASSERT_EQ(run("--lx 10 --lz 5 --height 10 --seed 3 --youngs-modulus 5e6 --poisson 0.4 --overburden-pressure 1064 "
+                "--quiet --out " + out), 0);
+  EXPECT_TRUE(fs::exists(out));
+  fs::remove(out);
+}
+
 TEST(Prepare, SmallBoxSettlesWithoutOverlapAndWallsInPlace) {
   const auto out = tmp("a.h5");
   ASSERT_EQ(run(kSmallBox + " --seed 5 --out " + out), 0);
