@@ -4,6 +4,8 @@ PREPARE_OPTS := --lx 6 --lz 5 --height 8 --seed 1
 EQ_OPTS      := --spinup-strain 0.5 --window-strain 0.25 --verify-strain 1 --max-windows 30
 RATIOS       := 3 8
 GDSTARS      := 0.05 0.1 0.2 0.5 1
-SHEAR_OPTS   := --coupling tracer --passes 10 --max-time 3 --active-fines 8
+# The pipeline, not the physics, is under test here: tracer coupling at every R (fast).
+TRACER_FROM_R := 0
+SHEAR_OPTS   := --passes 10 --max-time 3 --active-fines 8
 THROATS_GDSTARS := 0.1
 CHECKPOINT_EVERY := 0.2

@@ -19,5 +19,5 @@ GDSTARS_g29.43 := $(call gd_at,0.005,29.43)
 PREPARE_OPTS := --seed 1
 RATIOS       := 3 5 6 7
 STATIC       := no
-SHEAR_OPTS   := --coupling tracer --passes 500 --max-time 100 --active-fines 16
+SHEAR_OPTS   := --passes 500 --max-time 100 --active-fines 16
 THROATS_GDSTARS :=
