@@ -25,6 +25,8 @@ include(CTest)
 
 add_subdirectory(lib)
 add_subdirectory(stages)
+add_subdirectory(bench)
+add_subdirectory(tools)
 
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
