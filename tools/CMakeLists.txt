@@ -3,6 +3,7 @@
 if(TARGET percola_core)
   add_executable(percola-hardcases percola-hardcases.cpp)
   target_link_libraries(percola-hardcases PRIVATE percola_core)
+  target_include_directories(percola-hardcases PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
   target_compile_options(percola-hardcases PRIVATE -Wall -Wextra)
 endif()
 

@@ -1,35 +1,20 @@
 #pragma once
 // The small programmatic scenes of the hard-case catalogue (issue 10). The CI forms of
 // rows 4 and 7 live in tests/equilibrate/test_hard_cases.cpp and the saddle of row 5 in
-// tests/engine/test_saddle.cpp; the builders here are copies of their set-up (kept minimal,
-// the tests are not edited), so that the catalogue and CI run the same scenes.
+// tests/engine/test_saddle.cpp; the builders here repeat their set-up (the tests are not
+// edited), so that the catalogue and CI run the same scenes.
 #include <cmath>
 #include <cstdint>
 
 #include "integrate/system.hpp"
+#include "util.hpp"  // tests/engine
 
 namespace percola::hard {
 
-inline double sphere_mass(double r, double rho = 2500) { return rho * 4.0 / 3.0 * M_PI * r * r * r; }
-
-// As tests/engine/util.hpp: an empty periodic box of Lx x Lz, the bottom plane at y = 0
-// and a fixed, massless top plane at y = height, no gravity, every pair with restitution e
-// and friction mu.
-inline System empty_system(double Lx, double Lz, double height, double e = 0.8, double mu = 0.5) {
-  System s;
-  s.box.Lx = Lx;
-  s.box.Lz = Lz;
-  s.box.y_bottom = 0;
-  s.box.d = 0.005;
-  s.top.y = height;
-  s.top.mass = 0;
-  s.top.drive = WallDrive::Fixed;
-  s.params.gravity = 0;
-  s.params.skin = 0.2 * 0.005;
-  s.material.set_all_restitution(e);
-  s.material.set_all_friction(mu);
-  return s;
-}
+// The engine tests' small scenes (tests/engine/util.hpp): sphere_mass and empty_system,
+// an empty periodic box with a fixed, massless top plane and no gravity.
+using test::empty_system;
+using test::sphere_mass;
 
 // Row 4 (test FineWaitsUntilTheThroatOpens): three frozen bed spheres of diameter d whose
 // constriction is `narrowing` times the fine's diameter d/R, the fine resting in the
