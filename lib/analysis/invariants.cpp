@@ -92,9 +92,7 @@ void InvariantGuard::check(const System& s, bool force) {
     // Every pair within its own bound (a loaded fine in two-way coupling): go on. A plane
     // contact (no pair) beyond the bed's bound, or a non-finite ratio, stops the run.
     const bool plane = worst_excess == 0;
-    if (!plane && worst_excess <= 1 && std::isfinite(s.stats.last_max_overlap_ratio)) {
-      max_fine_ratio_seen_ = std::max(max_fine_ratio_seen_, worst);
-    } else {
+    if (plane || worst_excess > 1 || !std::isfinite(s.stats.last_max_overlap_ratio)) {
       char buf[96];
       std::snprintf(buf, sizeof buf, "overlap %.3g of the smaller radius exceeds the bound %.3g",
                     plane ? s.stats.last_max_overlap_ratio : worst, plane ? bound_ : worst_bound);

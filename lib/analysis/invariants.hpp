@@ -52,13 +52,11 @@ class InvariantGuard {
   // Checks when `every` steps have passed since the last check (or always if `force`).
   void check(const System& s, bool force = false);
   double overlap_bound() const { return bound_; }
-  // The largest overlap ratio of a fine's contact let through by its own (larger) bound.
-  double max_fine_ratio_seen() const { return max_fine_ratio_seen_; }
 
  private:
   double fine_bound(const System& s, double fine_radius);
   bool explicit_bound_ = false;
-  double fine_radius_ = -1, fine_bound_ = 0, max_fine_ratio_seen_ = 0, largest_elastic_ = 0;
+  double fine_radius_ = -1, fine_bound_ = 0, largest_elastic_ = 0;
   InvariantOptions o_;
   double bound_ = 0.1;
   double energy_scale_ = 0;

@@ -19,18 +19,7 @@ struct GasResult {
 };
 
 GasResult run_gas(double fraction, double duration) {
-  const double d = 0.005;
-  System s = test::empty_system(11 * d, 11 * d, 11 * d, 1.0, 0.0);
-  std::mt19937_64 rng(7);
-  int placed = 0;
-  for (int i = 0; i < 8 && placed < 500; ++i)
-    for (int j = 0; j < 8 && placed < 500; ++j)
-      for (int k = 0; k < 8 && placed < 500; ++k, ++placed) {
-        const double r = 0.5 * d * (0.95 + 0.1 * uniform01(rng));
-        auto u = [&] { return 2 * uniform01(rng) - 1; };
-        s.particles.add(placed, Kind::Bed, r, test::sphere_mass(r), (i + 0.5) * 11 * d / 8,
-                        (j + 0.5) * 11 * d / 8, (k + 0.5) * 11 * d / 8, u(), u(), u());
-      }
+  System s = test::elastic_gas();
   s.set_timestep_fraction(fraction);
   s.initialise();
   const double e0 = s.total_energy();

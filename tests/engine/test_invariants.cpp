@@ -77,8 +77,8 @@ TEST(Invariants, DefaultBoundFollowsTheLoad) {
 }
 
 TEST(Invariants, AFineContactHasItsOwnBound) {
-  // A d/10 fine pressed into a bed sphere (two-way coupling). Under P0 = 1 kPa and the
-  // bed's weight the fine-bed bound is 10 static Hertz overlaps of that contact under the
+  // A d/10 fine pressed into a bed sphere (two-way coupling). Under P0 = 1 kPa (no gravity
+  // in this scene) the fine-bed bound is 10 static Hertz overlaps of that contact under the
   // scene's load, relative to r_f: 0.5 (the cap) here, against 0.1 for two bed spheres.
   const double d = 0.005, r = d / 2, rf = d / 20;
   auto scene = [&](double fine_overlap, double bed_overlap_in_d) {
@@ -95,8 +95,19 @@ TEST(Invariants, AFineContactHasItsOwnBound) {
   const double weight = 2500 * 0.6 * s.params.gravity * s.gap();
   const double F = (1e3 + weight) * d * d, ystar = 5e7 / (2 * (1 - 0.09)), rstar = r * rf / (r + rf);
   const double expected = 10 * std::pow(3 * F / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0) / rf;
-  EXPECT_DOUBLE_EQ(default_fine_overlap_bound(s, rf), std::min(0.5, std::max(0.1, expected)));
+  EXPECT_GT(expected, 0.5);
+  EXPECT_DOUBLE_EQ(default_fine_overlap_bound(s, rf), 0.5);  // the cap
   EXPECT_DOUBLE_EQ(default_overlap_bound(s), 0.1);
+  // A lighter load (P0 = 300 Pa): below the cap, the Hertz value itself.
+  {
+    System light = scene(0.3, 0.0);
+    light.set_overburden_pressure(300);
+    const double F0 = (300 + weight) * d * d;
+    const double hertz = 10 * std::pow(3 * F0 / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0) / rf;
+    EXPECT_GT(hertz, 0.1);
+    EXPECT_LT(hertz, 0.5);
+    EXPECT_NEAR(default_fine_overlap_bound(light, rf), hertz, 1e-12);
+  }
   EXPECT_EQ(violation(s), "") << "a loaded fine at 0.3 r_f is within its bound";
   // Beyond the fine's bound: stopped, both named.
   const auto m = violation(scene(0.6, 0.0));

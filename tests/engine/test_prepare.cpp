@@ -29,6 +29,16 @@ int run(const std::string& args) {
 
 const std::string kSmallBox = "--lx 8 --lz 6 --height 10 --quiet";
 
+TEST(Prepare, AnOptionGivenTwiceTakesItsLastValue) {
+  // A study's general options followed by more specific ones: --lx 3 then --lx 8 builds
+  // the 8 d box.
+  const auto out = tmp("twice.h5");
+  ASSERT_EQ(run("--lx 3 --lz 6 --height 10 --quiet --lx 8 --out " + out), 0);
+  const auto f = h5::File::open(out);
+  EXPECT_NEAR(f.attr_double("/box", "Lx"), 8 * f.attr_double("/box", "d"), 1e-12);
+  fs::remove(out);
+}
+
 TEST(Prepare, SoftParticlesUnderALoadSettleWithinTheEnergyCheck) {
   // Y = 5e6 Pa spheres settling under P0 = 1064 Pa store much elastic energy in their
   // contacts, and velocity Verlet's energy oscillates about its shadow energy by a small
