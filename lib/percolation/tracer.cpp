@@ -131,6 +131,7 @@ void TracerFines::configure(const System& s, std::size_t count, double r, double
   top_plane.assign(count, {});
   refresh_laws(s);
   rebuild_pending_ = true;
+  bound_cache_ = {};
 }
 
 void TracerFines::place(std::size_t k, double px, double py, double pz, double pvx, double pvy,
@@ -154,19 +155,27 @@ double TracerFines::bed_path_bound(const System& s, const BedStepStart& start) c
   // endpoint distance plus that bulge.
   const auto& p = s.particles;
   const double Lx = s.box.Lx, Lz = s.box.Lz;
-  double drift2 = 0, v0max2 = 0, v1max2 = 0;
+  // The start of this step is the end of the last one: its maxima are cached when they were
+  // measured from the same list build (the same values, so restarts stay bit-exact).
+  BoundCache& c = bound_cache_;
+  const bool cached = c.valid && c.step == start.step && c.builds == stats_.list_builds && c.particles == p.size();
+  double end2 = 0, start2 = cached ? c.drift2 : 0, v0max2 = cached ? c.v2 : 0, v1max2 = 0;
   for (std::size_t b = 0; b < p.size(); ++b) {
     if (p.kind_of(b) == Kind::Fine || p.kind_of(b) == Kind::BottomWall) continue;
     const double ex = (p.x[b] - bed_ref_x_[b]) + Lx * double(p.image_x[b] - bed_ref_image_x_[b]);
     const double ey = p.y[b] - bed_ref_y_[b];
     const double ez = (p.z[b] - bed_ref_z_[b]) + Lz * double(p.image_z[b] - bed_ref_image_z_[b]);
+    end2 = std::max(end2, norm2(ex, ey, ez));
+    v1max2 = std::max(v1max2, norm2(p.vx[b], p.vy[b], p.vz[b]));
+    if (cached) continue;
     const double sx = (start.x[b] - bed_ref_x_[b]) + Lx * double(start.image_x[b] - bed_ref_image_x_[b]);
     const double sy = start.y[b] - bed_ref_y_[b];
     const double sz = (start.z[b] - bed_ref_z_[b]) + Lz * double(start.image_z[b] - bed_ref_image_z_[b]);
-    drift2 = std::max(drift2, std::max(norm2(ex, ey, ez), norm2(sx, sy, sz)));
+    start2 = std::max(start2, norm2(sx, sy, sz));
     v0max2 = std::max(v0max2, norm2(start.vx[b], start.vy[b], start.vz[b]));
-    v1max2 = std::max(v1max2, norm2(p.vx[b], p.vy[b], p.vz[b]));
   }
+  c = {true, s.step_count, stats_.list_builds, p.size(), end2, v1max2};
+  const double drift2 = std::max(end2, start2);
   return std::sqrt(drift2) + 4.0 / 27.0 * s.params.dt * (std::sqrt(v0max2) + std::sqrt(v1max2));
 }
 
@@ -647,6 +656,7 @@ void TracerFines::read(const h5::File& f, const std::string& g, const System& s)
                    : mode == "hold" ? BedInterpolation::Hold
                                     : BedInterpolation::Hermite;
   rebuild_pending_ = f.attr_int(g, "rebuild_pending") != 0;
+  bound_cache_ = {};
   stats_.list_builds = std::uint64_t(f.attr_int(g, "list_builds"));
   stats_.emergency_builds = std::uint64_t(f.attr_int(g, "emergency_builds"));
   stats_.max_overlap_ratio = f.attr_double(g, "max_overlap_ratio");

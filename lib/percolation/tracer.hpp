@@ -123,6 +123,16 @@ class TracerFines {
   std::vector<std::int32_t> bed_ref_image_x_, bed_ref_image_z_;
   bool rebuild_pending_ = true;
   TracerStatistics stats_;
+  // bed_path_bound()'s maxima at the end of the last bed step it saw (the System's step
+  // count then, and the list build they are measured from): the next step's start values,
+  // so that each step measures only its end.
+  struct BoundCache {
+    bool valid = false;
+    std::uint64_t step = 0, builds = 0;
+    std::size_t particles = 0;
+    double drift2 = 0, v2 = 0;
+  };
+  mutable BoundCache bound_cache_;
 };
 
 const char* interpolation_name(BedInterpolation i);
