@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
   int threads = 1;
   double gamma_dot = 5.0, kappa = 1.0, youngs = 0, poisson = -2, skin = 0, skin_m = 0, dt_fraction = 0, dt = 0;
   double wall_speed = 0, applied_pressure = -1;
-  bool fix_top_z = false;
+  bool fix_top_z = false, plain_skin = false;
   std::string in, dump, type_kinds = "1=bed,2=bottom_wall,3=top_wall,4=fine", integrator = "improved", samples;
   std::uint64_t seed = 1;
   app.add_option("--steps", steps, "timed steps")->capture_default_str();
@@ -46,6 +46,9 @@ int main(int argc, char** argv) {
   app.add_option("--poisson", poisson, "override Poisson's ratio of every kind");
   app.add_option("--skin", skin, "override the Verlet skin (in d)");
   app.add_option("--skin-m", skin_m, "override the Verlet skin (m); wins over --skin");
+  app.add_flag("--plain-skin", plain_skin,
+               "rebuild the neighbour list when a particle has moved half the skin, not by its displacement "
+               "relative to the walls' shear field");
   app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time (default: the scene's, 0.2)");
   app.add_option("--dt", dt, "timestep (s); wins over --dt-fraction");
   app.add_option("--wall-speed", wall_speed,
@@ -97,6 +100,7 @@ int main(int argc, char** argv) {
     }
     s.params.threads = threads;
     s.params.integrator = parse_integrator(integrator);
+    if (plain_skin) s.params.flow_skin = false;
     if (app.count("--wall-speed")) {
       s.top.drive = WallDrive::ConstantSpeed;
       s.top.drive_speed = wall_speed;

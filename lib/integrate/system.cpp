@@ -110,6 +110,21 @@ void System::build_from(const std::vector<double>& xb, const std::vector<double>
   build_y_ = yb;
   build_z_ = zb;
   built_ids_ = particles.id;
+  // The shear field's reference heights: the lattices' mean heights at the build, or the
+  // planes where there is no lattice.
+  const auto& p = particles;
+  double y0 = 0, y1 = 0, rmax = 0;
+  std::size_t n0 = 0, n1 = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    rmax = std::max(rmax, p.radius[k]);
+    if (p.kind_of(k) == Kind::BottomWall) y0 += yb[k], ++n0;
+    if (p.kind_of(k) == Kind::TopWall) y1 += yb[k], ++n1;
+  }
+  affine_y0_ = n0 > 0 ? y0 / double(n0) : box.y_bottom;
+  const double top_y = n1 > 0 ? y1 / double(n1) : top.y;
+  affine_height_ = top_y - affine_y0_ > 0 ? top_y - affine_y0_ : 0.0;
+  affine_strain_ = 0;
+  reach_max_ = 2 * rmax;
   ++stats.neighbour_builds;
 }
 
@@ -224,7 +239,8 @@ void System::transfer_histories() {
 }
 
 void System::restore_neighbour_state(std::vector<double> xb, std::vector<double> yb,
-                                     std::vector<double> zb, const std::vector<HistoryEntry>& h) {
+                                     std::vector<double> zb, const std::vector<HistoryEntry>& h,
+                                     double affine_strain) {
   derive_laws();
   planes_.resize(particles.size());
   std::vector<HistoryEntry> pair_h;
@@ -246,6 +262,7 @@ void System::restore_neighbour_state(std::vector<double> xb, std::vector<double>
     }
   }
   build_from(xb, yb, zb);
+  affine_strain_ = affine_strain;
   attach_histories(particles, pairs_, canonical(std::move(pair_h)));
 }
 
@@ -381,9 +398,15 @@ template <bool Improved>
   return out;
 }
 
-template <bool Improved, class Law, class Position, class Motion>
+// With `sums`, each pair in contact adds its force and torques to its two slots' sums at
+// once, in list order (one thread only); without, each pair writes its PairForce for the
+// gather. Either way a particle's sum has the same terms in the same order, with the same
+// operations (std::fma), so the two give bit-identical forces; pairs out of contact,
+// whose terms are zeros, are left out of the sums.
+template <bool Improved, class Law, class Position, class Motion, class Sum>
 void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint32_t dummy,
-                 const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio) {
+                 const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio,
+                 Sum* sums) {
   static_assert(sizeof(Position) == 4 * sizeof(double) && sizeof(Motion) == 8 * sizeof(double));
   const double* pos_base = &pos[0].x;
   const double* mot_base = &mot[0].vx;
@@ -435,18 +458,35 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
     vdouble xa, ya, za, ra, xb, yb, zb, rb;
     load_columns(pos_base, 4, sa, xa, ya, za, ra);
     load_columns(pos_base, 4, sb, xb, yb, zb, rb);
+    in.dx = xa - xb + in.dx;
+    in.dy = ya - yb;
+    in.dz = za - zb + in.dz;
+    in.reach = ra + rb;
+    // No lane in contact: the law's outputs are zero force and zero history, as
+    // contact_law() gives them.
+    if (bits(in.dx * in.dx + in.dy * in.dy + in.dz * in.dz < in.reach * in.reach) == 0) {
+      if (full) {
+        const vdouble zero = vsplat(0.0);
+        vstore(P.xi_x.data() + q, zero), vstore(P.xi_y.data() + q, zero), vstore(P.xi_z.data() + q, zero);
+        if (!sums) std::memset(static_cast<void*>(P.force.data() + q), 0, kVec * sizeof(PairForce));
+        std::memset(P.touching.data() + q, 0, kVec);
+      } else {
+        for (int l = 0; l < lanes; ++l) {
+          P.xi_x[q + l] = P.xi_y[q + l] = P.xi_z[q + l] = 0;
+          if (!sums) P.force[q + l] = PairForce{};
+          P.touching[q + l] = 0;
+        }
+      }
+      continue;
+    }
     vdouble vxa, vya, vza, unused, vxb, vyb, vzb;
     load_columns(mot_base, 8, sa, vxa, vya, vza, unused);
     load_columns(mot_base, 8, sb, vxb, vyb, vzb, unused);
     vdouble wxa, wya, wza, wxb, wyb, wzb;
     load_columns(mot_base + 4, 8, sa, wxa, wya, wza, unused);
     load_columns(mot_base + 4, 8, sb, wxb, wyb, wzb, unused);
-    in.dx = xa - xb + in.dx;
-    in.dy = ya - yb;
-    in.dz = za - zb + in.dz;
     in.vx = vxa - vxb, in.vy = vya - vyb, in.vz = vza - vzb;
     in.sx = ra * wxa + rb * wxb, in.sy = ra * wya + rb * wyb, in.sz = ra * wza + rb * wzb;
-    in.reach = ra + rb;
     in.rmin = vselect(rb < ra, rb, ra);  // std::min(ra, rb)
     const PairOut out = contact_law<Improved>(in, dt);
     // The largest overlap ratio: a division only where a lane may beat the largest so
@@ -456,7 +496,26 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
       const vdouble ratio = out.overlap / in.rmin;
       worst = vselect(ratio > worst, ratio, worst);
     }
-    if (full) {
+    if (sums) {
+      if (full) {
+        vstore(P.xi_x.data() + q, out.xx), vstore(P.xi_y.data() + q, out.xy), vstore(P.xi_z.data() + q, out.xz);
+      } else {
+        for (int l = 0; l < lanes; ++l)
+          P.xi_x[q + l] = out.xx[l], P.xi_y[q + l] = out.xy[l], P.xi_z[q + l] = out.xz[l];
+      }
+      for (int l = 0; l < lanes; ++l) {
+        if (!out.touch[l]) continue;
+        Sum& a = sums[sa[l]];
+        Sum& b = sums[sb[l]];
+        const double fx = out.fx[l], fy = out.fy[l], fz = out.fz[l];
+        const double cx = out.cx[l], cy = out.cy[l], cz = out.cz[l];
+        const double r_a = ra[l], r_b = rb[l];
+        a.fx = std::fma(1.0, fx, a.fx), a.fy = std::fma(1.0, fy, a.fy), a.fz = std::fma(1.0, fz, a.fz);
+        a.tx = std::fma(-r_a, cx, a.tx), a.ty = std::fma(-r_a, cy, a.ty), a.tz = std::fma(-r_a, cz, a.tz);
+        b.fx = std::fma(-1.0, fx, b.fx), b.fy = std::fma(-1.0, fy, b.fy), b.fz = std::fma(-1.0, fz, b.fz);
+        b.tx = std::fma(-r_b, cx, b.tx), b.ty = std::fma(-r_b, cy, b.ty), b.tz = std::fma(-r_b, cz, b.tz);
+      }
+    } else if (full) {
       vstore(P.xi_x.data() + q, out.xx), vstore(P.xi_y.data() + q, out.xy), vstore(P.xi_z.data() + q, out.xz);
 #if defined(__AVX__)
       vdouble r0 = out.fx, r1 = out.fy, r2 = out.fz, r3 = out.cx;
@@ -514,6 +573,13 @@ void System::evaluate_forces(bool kick, bool pack) {
   size_packed_storage();
   double max_ratio = 0;
   double max_pair_ratio = 0;
+  // One thread sums the pair forces as it computes them; several write per-pair forces and
+  // gather them per particle (the same sums, bit for bit).
+  SlotSum* sums = nullptr;
+  if (threads <= 1) {
+    if (slot_sums_.size() != nslots + 2) slot_sums_.assign(nslots + 2, SlotSum{});
+    sums = slot_sums_.data();
+  }
 
   // Static partitions: each thread packs, computes and gathers roughly the same region of
   // the bed (cell order), so its data stay in its own core's cache. No result depends on
@@ -535,10 +601,10 @@ void System::evaluate_forces(bool kick, bool pack) {
       const auto dummy = std::uint32_t(nslots);
       if (scheme == Integrator::Improved)
         pair_forces<true>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
-                          dt, q0, q1, max_pair_ratio);
+                          dt, q0, q1, max_pair_ratio, sums);
       else
         pair_forces<false>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
-                           dt, q0, q1, max_pair_ratio);
+                           dt, q0, q1, max_pair_ratio, sums);
     }
 #pragma omp barrier
 
@@ -556,14 +622,20 @@ void System::evaluate_forces(bool kick, bool pack) {
       const Kind kind = p.kind_of(k);
       double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
       const double r = p.radius[k];
-      for (std::uint32_t e = P.offset[k]; e < P.offset[k + 1]; ++e) {
-        const std::uint32_t code = P.gather[e];
-        const PairForce& F = P.force[code >> 1];
-        // j gets the opposite force: adding -F is subtracting F, exactly; the sign from a
-        // table, since a branch on it would be mispredicted half the time.
-        const double sign = kPairSign[code & 1u];
-        fx += sign * F.fx, fy += sign * F.fy, fz += sign * F.fz;
-        tx -= r * F.cx, ty -= r * F.cy, tz -= r * F.cz;
+      if (sums) {
+        SlotSum& S = sums[s];
+        fx = S.fx, fy = S.fy, fz = S.fz, tx = S.tx, ty = S.ty, tz = S.tz;
+        S = SlotSum{};  // ready for the next evaluation
+      } else {
+        for (std::uint32_t e = P.offset[k]; e < P.offset[k + 1]; ++e) {
+          const std::uint32_t code = P.gather[e];
+          const PairForce& F = P.force[code >> 1];
+          // j gets the opposite force: adding -F is subtracting F, exactly; the sign from
+          // a table, since a branch on it would be mispredicted half the time.
+          const double sign = kPairSign[code & 1u];
+          fx = std::fma(sign, F.fx, fx), fy = std::fma(sign, F.fy, fy), fz = std::fma(sign, F.fz, fz);
+          tx = std::fma(-r, F.cx, tx), ty = std::fma(-r, F.cy, ty), tz = std::fma(-r, F.cz, tz);
+        }
       }
       if (is_integrated(kind)) {
         const double m = p.mass[k];
@@ -714,11 +786,14 @@ double kick_drift(Particles& p, const double* bx, const double* by, const double
 }
 }  // namespace
 
-double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt) {
+double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt, double lo[3],
+                             double hi[3]) {
   auto& p = particles;
   const std::uint32_t* order = pairs_.order.data();
   const double tvx = top.vx, tvy = top.vy, tvz = top.vz;
+  const double strain = affine_strain_, y0 = affine_y0_;
   double worst = 0;
+  double lx = lo[0], ly = lo[1], lz = lo[2], hx = hi[0], hy = hi[1], hz = hi[2];
   for (std::size_t s = s0; s < s1; ++s) {
     const std::uint32_t k = order[s];
     const Kind kind = p.kind_of(k);
@@ -735,9 +810,14 @@ double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double
     }
     packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
     packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
-    const double dx = p.x[k] - build_x_[k], dy = p.y[k] - build_y_[k], dz = p.z[k] - build_z_[k];
+    // The displacement since the build relative to the shear field.
+    const double dx = (p.x[k] - build_x_[k]) - strain * (build_y_[k] - y0);
+    const double dy = p.y[k] - build_y_[k], dz = p.z[k] - build_z_[k];
     worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+    lx = std::min(lx, dx), ly = std::min(ly, dy), lz = std::min(lz, dz);
+    hx = std::max(hx, dx), hy = std::max(hy, dy), hz = std::max(hz, dz);
   }
+  lo[0] = lx, lo[1] = ly, lo[2] = lz, hi[0] = hx, hi[1] = hy, hi[2] = hz;
   return worst;
 }
 
@@ -761,6 +841,8 @@ void System::step() {
   top.y += top.vy * dt;
   top.x_offset += top.vx * dt;
   top.z_offset += top.vz * dt;
+  // The shear field moves the top lattice with the wall (its particles move vx dt).
+  if (params.flow_skin && affine_height_ > 0) affine_strain_ += top.vx * dt / affine_height_;
 
   // The particles' half kick and drift (the top wall's particles move with it), the
   // largest displacement since the neighbour build and the packed copies for the pair
@@ -771,22 +853,36 @@ void System::step() {
   if (list_current) {
     size_packed_storage();
     double worst = 0;
+    const double inf = std::numeric_limits<double>::infinity();
+    double lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
     if (params.threads <= 1) {
-      worst = kick_and_pack(0, n, half, dt);
+      worst = kick_and_pack(0, n, half, dt, lo, hi);
     } else {
-#pragma omp parallel num_threads(params.threads) reduction(max : worst)
+      double lx = inf, ly = inf, lz = inf, hx = -inf, hy = -inf, hz = -inf;
+#pragma omp parallel num_threads(params.threads) reduction(max : worst, hx, hy, hz) reduction(min : lx, ly, lz)
       {
         const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
-        worst = kick_and_pack(n * t / T, n * (t + 1) / T, half, dt);
+        double l[3] = {inf, inf, inf}, h[3] = {-inf, -inf, -inf};
+        worst = kick_and_pack(n * t / T, n * (t + 1) / T, half, dt, l, h);
+        lx = l[0], ly = l[1], lz = l[2], hx = h[0], hy = h[1], hz = h[2];
       }
+      lo[0] = lx, lo[1] = ly, lo[2] = lz, hi[0] = hx, hi[1] = hy, hi[2] = hz;
     }
-    rebuild = worst > 0.25 * params.skin * params.skin;
+    const double allowance = affine_skin_allowance(affine_strain_, reach_max_, params.skin);
+    const double a2 = allowance * allowance;
+    // A common translation u of all particles changes no separation, so the bound holds
+    // for d_i - u as well; with u the centre of the box that holds every d_i, |d_i - u| is
+    // at most half the box's diagonal.
+    double box2 = 0;
+    for (int c = 0; c < 3; ++c) box2 += 0.25 * (hi[c] - lo[c]) * (hi[c] - lo[c]);
+    const bool held = allowance > 0 && (worst <= a2 || (params.flow_skin && box2 <= a2));
+    rebuild = !held;
   } else {
     // The list is out of date (particles were added): index order, no packing.
     std::vector<double> none(n, 0.0);
     kick_drift(p, none.data(), none.data(), none.data(), 0, n, half, dt, top.vx, top.vy, top.vz);
   }
-  // A rebuild when some particle has moved half the skin.
+  // A rebuild when the displacements relative to the flow may have used up the skin.
   if (rebuild) rebuild_neighbours();
 
   // Forces, then the second half kick of the particles (inside the same pass) and of the

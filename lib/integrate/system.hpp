@@ -47,6 +47,12 @@ struct Parameters {
   double gamma_dot = 0;           // 1/s
   double kappa = 0;               // stabilising-force gain (dimensionless)
   double skin = 0;                // m
+  // Rebuild the neighbour list when the particles' displacements relative to the flow use
+  // up the skin, rather than their whole displacements: relative to the walls' shear field
+  // (affine_skin_allowance()) and to the best common translation of all particles, which
+  // changes no separation. A bed carried by the shear keeps its list for longer. Without,
+  // a rebuild whenever some particle has moved half the skin.
+  bool flow_skin = true;
   Integrator integrator = Integrator::Improved;
   int threads = 1;
 };
@@ -103,10 +109,21 @@ class System {
 
   // Contact histories as id-keyed entries (pairs in contact and plane contacts).
   std::vector<HistoryEntry> contact_histories() const;
-  // Restores the neighbour list exactly as built at the given reference positions and
-  // attaches histories; used by checkpoint reading.
+  // Restores the neighbour list exactly as built at the given reference positions, with the
+  // shear field's strain accumulated since that build, and attaches histories; used by
+  // checkpoint reading.
   void restore_neighbour_state(std::vector<double> xb, std::vector<double> yb,
-                               std::vector<double> zb, const std::vector<HistoryEntry>& h);
+                               std::vector<double> zb, const std::vector<HistoryEntry>& h,
+                               double affine_strain = 0);
+  // The shear field of the skin criterion (Parameters::flow_skin): its strain since the
+  // neighbour build, u = strain (y_build - y0) e_x, from the bottom lattice's mean height y0
+  // to the top lattice's (the rate is the top wall's x speed over that height). Zero
+  // without walls to define it.
+  double affine_strain() const { return affine_strain_; }
+  double affine_y0() const { return affine_y0_; }
+  double affine_height() const { return affine_height_; }
+  // The largest r_i + r_j of the particles at the build (bounds every listed reach but skin).
+  double reach_max() const { return reach_max_; }
   const std::vector<double>& build_x() const { return build_x_; }
   const std::vector<double>& build_y() const { return build_y_; }
   const std::vector<double>& build_z() const { return build_z_; }
@@ -138,8 +155,9 @@ class System {
   void evaluate_forces(bool kick, bool pack);
   // The first half of step() for the slots [s0, s1) of the pair list's order: half kick and
   // drift, the top wall's particles moved with it, the packed copies written; returns the
-  // largest squared displacement since the neighbour build.
-  double kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt);
+  // largest squared displacement since the neighbour build, relative to the shear field,
+  // and widens [lo, hi] to hold every component of those displacements.
+  double kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt, double lo[3], double hi[3]);
   void size_packed_storage();
   void wrap_positions();
   void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
@@ -168,10 +186,17 @@ class System {
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
   std::vector<PairLaw> pair_laws_;  // the same, for the pair kernel
   std::vector<PackedPosition> packed_position_;
+  // Per slot, the running sums of the pair forces and torques on its particle (one thread;
+  // zero between evaluations).
+  struct alignas(64) SlotSum {
+    double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0, unused0 = 0, unused1 = 0;
+  };
+  std::vector<SlotSum> slot_sums_;
   std::vector<PackedMotion> packed_motion_;
   PairTable pairs_;
   PlaneContacts planes_;
   std::vector<double> build_x_, build_y_, build_z_;
+  double affine_strain_ = 0, affine_y0_ = 0, affine_height_ = 0, reach_max_ = 0;
   // Rebuild scratch, kept so that rebuilds in the step loop do not allocate: the previous
   // list (for its histories), the ids the list was built with, the previous list's
   // contacts grouped by their first particle, and the cell search's buffers.

@@ -95,14 +95,36 @@ void build_stencils(NeighbourWorkspace& ws, int ncx, int ncy, int ncz) {
 void search_cells(const NeighbourWorkspace& ws, const NeighbourGeometry& g, int c0, int c1,
                   NeighbourWorkspace::Chunk& out) {
   using namespace simd;
-  std::size_t count = 0;
-  auto push = [&out, &count](std::uint32_t a, std::uint32_t b, std::int8_t code) {
-    if (count == out.slot_a.size()) {
-      const std::size_t grown = std::max<std::size_t>(4096, 2 * count);
-      out.slot_a.resize(grown), out.slot_b.resize(grown), out.periods.resize(grown);
+  // Each row of cells (along x) lists its pairs in contact at the build first, then the
+  // others, each in the order found: vectors of pairs out of contact then rarely hold a
+  // contact, and the force evaluation skips them whole. Rows, not threads' ranges, so the
+  // list does not depend on the number of threads. The row's pairs out of contact wait in
+  // the `far_*` buffers until the row is done.
+  std::size_t count = 0, far = 0;
+  auto room = [](std::size_t need, std::vector<std::uint32_t>& a, std::vector<std::uint32_t>& b,
+                 std::vector<std::int8_t>& periods) {
+    if (need <= a.size()) return;
+    const std::size_t grown = std::max<std::size_t>(4096, 2 * need);
+    a.resize(grown), b.resize(grown), periods.resize(grown);
+  };
+  auto push = [&](std::uint32_t a, std::uint32_t b, std::int8_t code, bool in_contact) {
+    if (in_contact) {
+      room(count + 1, out.slot_a, out.slot_b, out.periods);
+      out.slot_a[count] = a, out.slot_b[count] = b, out.periods[count] = code;
+      ++count;
+    } else {
+      room(far + 1, out.far_a, out.far_b, out.far_periods);
+      out.far_a[far] = a, out.far_b[far] = b, out.far_periods[far] = code;
+      ++far;
     }
-    out.slot_a[count] = a, out.slot_b[count] = b, out.periods[count] = code;
-    ++count;
+  };
+  auto close_row = [&] {
+    room(count + far, out.slot_a, out.slot_b, out.periods);
+    std::copy(out.far_a.begin(), out.far_a.begin() + far, out.slot_a.begin() + count);
+    std::copy(out.far_b.begin(), out.far_b.begin() + far, out.slot_b.begin() + count);
+    std::copy(out.far_periods.begin(), out.far_periods.begin() + far, out.periods.begin() + count);
+    count += far;
+    far = 0;
   };
   const double Lx = g.Lx, Lz = g.Lz, skin = g.skin;
   const std::uint32_t* start = ws.cell_start.data();
@@ -130,17 +152,22 @@ void search_cells(const NeighbourWorkspace& ws, const NeighbourGeometry& g, int 
           const vdouble ddx = vxa - vload(xs + mv), ddz = vza - vload(zs + mv), ry = vya - vload(ys + mv);
           const vdouble rx = ddx - vselect(ddx > hLx, vLx, vselect(ddx < mhLx, mLx, zero));
           const vdouble rz = ddz - vselect(ddz > hLz, vLz, vselect(ddz < mhLz, mLz, zero));
-          const vdouble reach = vra + vload(rs + mv) + vskin;
-          const vmask hit = (rx * rx + ry * ry + rz * rz < reach * reach) & (lane < std::int64_t(m1 - mv));
+          const vdouble contact = vra + vload(rs + mv);
+          const vdouble reach = contact + vskin;
+          const vdouble r2 = rx * rx + ry * ry + rz * rz;
+          const vmask hit = (r2 < reach * reach) & (lane < std::int64_t(m1 - mv));
+          const unsigned touching = bits(r2 < contact * contact);
           for (unsigned bset = bits(hit); bset != 0; bset &= bset - 1) {
-            const std::uint32_t m = mv + std::uint32_t(__builtin_ctz(bset));
+            const unsigned l = unsigned(__builtin_ctz(bset));
+            const std::uint32_t m = mv + l;
             if (pair_class(ka, Kind(ks[m])) < 0) continue;
             const double nx = periods(xa - xs[m], Lx), nz = periods(za - zs[m], Lz);
-            push(am, m, std::int8_t(int(nx) + 1 + 3 * (int(nz) + 1)));
+            push(am, m, std::int8_t(int(nx) + 1 + 3 * (int(nz) + 1)), (touching >> l) & 1u);
           }
         }
       }
     }
+    if ((c + 1) % ws.ncx == 0 || c + 1 == c1) close_row();
   }
   out.count = count;
 }
@@ -243,6 +270,7 @@ void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
       const std::uint32_t target = std::uint32_t(n * std::size_t(t) / std::size_t(T));
       bounds[t] = int(std::lower_bound(ws.cell_start.begin(), ws.cell_start.end() - 1, target) -
                       ws.cell_start.begin());
+      bounds[t] -= bounds[t] % ncx;  // whole rows (search_cells orders each row)
       bounds[t] = std::max(bounds[t], bounds[t - 1]);
     }
 #pragma omp parallel for num_threads(threads_used) schedule(static, 1)

@@ -1,6 +1,7 @@
 #pragma once
 // Cell-list construction of the Verlet pair list, periodic in x and z. Pairs that can
 // never interact (two wall particles, two fines) are never looked for.
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <utility>
@@ -46,6 +47,8 @@ struct NeighbourWorkspace {
   struct Chunk {
     std::vector<std::uint32_t> slot_a, slot_b;
     std::vector<std::int8_t> periods;
+    std::vector<std::uint32_t> far_a, far_b;  // a row's pairs out of contact, until it is done
+    std::vector<std::int8_t> far_periods;
     std::size_t count = 0;
   };
   std::vector<Chunk> chunks;
@@ -56,7 +59,8 @@ struct NeighbourWorkspace {
 // Builds `pairs` from the positions x, y, z (which must lie in [0, Lx) x [0, Lz)).
 // Throws if the box is too short for a unique minimum image. Each pair has i < j (particle
 // indices); pairs come in the order of the cells of the particle whose cell is lower, so
-// that consecutive pairs share particles. The list (content and order) depends on the
+// that consecutive pairs share particles, each row of cells along x with its pairs in
+// contact first. The list (content and order) depends on the
 // positions and particles only, never on `threads`.
 void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
                      const std::vector<double>& z, const Particles& p,
@@ -66,6 +70,22 @@ void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
 void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
                      const std::vector<double>& z, const Particles& p,
                      const NeighbourGeometry& g, PairTable& pairs);
+
+// How far each particle may stray from a shear field before a list built with `skin` can
+// miss a contact. Measure each particle's displacement since the build against the affine
+// field u = strain (y_build - y0) e_x, d_i = (x_i - x_i,build) - u(y_i,build). A pair left
+// out of the list was at least c + skin apart (c = r_i + r_j <= reach_max); the field maps
+// its separation by the shear matrix I + strain e_x e_y^T, which shortens no vector by
+// more than its smallest singular value, sigma = sqrt(1 + strain^2 / 4) - |strain| / 2, so
+// the pair is still apart while
+//   2 max|d_i| < skin - (1 - sigma) (reach_max + skin).
+// Returns half the right-hand side (negative once the strain alone uses up the skin). At
+// zero strain it is skin / 2: the usual criterion, displacements since the build.
+inline double affine_skin_allowance(double strain, double reach_max, double skin) {
+  const double a = strain < 0 ? -strain : strain;
+  const double sigma = std::sqrt(1.0 + 0.25 * a * a) - 0.5 * a;
+  return 0.5 * (skin - (1.0 - sigma) * (reach_max + skin));
+}
 
 // Every interacting pair within r_i + r_j + skin by brute force, as sorted id pairs
 // (smaller id first); for tests.

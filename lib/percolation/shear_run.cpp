@@ -143,7 +143,7 @@ void remove_fines(System& s) {
   }
   s.particles = std::move(kept);
   s.planes_mut() = PlaneContacts{};
-  s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), kept_histories);
+  s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), kept_histories, s.affine_strain());
 }
 
 ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), options_(o) {

@@ -102,6 +102,7 @@ void write_state(h5::File& f, const System& s) {
   f.set_attr("/params", "gamma_dot", q.gamma_dot);
   f.set_attr("/params", "kappa", q.kappa);
   f.set_attr("/params", "skin", q.skin);
+  f.set_attr("/params", "flow_skin", std::int64_t(q.flow_skin));
   f.set_attr("/params", "integrator", integrator_name(q.integrator));
   f.set_attr("/params", "units", "gravity m/s^2, dt s, gamma_dot 1/s, skin m");
 
@@ -139,6 +140,9 @@ void write_state(h5::File& f, const System& s) {
   f.write("/neighbour/build_position",
           interleave(s.build_x(), s.build_y(), s.build_z()), "m", n3);
   f.set_attr("/neighbour", "builds", std::int64_t(s.stats.neighbour_builds));
+  f.set_attr("/neighbour", "affine_strain", s.affine_strain());
+  f.set_attr("/neighbour", "units",
+             "build_position m; affine_strain 1 (shear strain of the skin criterion's field since the build)");
   f.set_attr("/stats", "max_overlap_ratio", s.stats.max_overlap_ratio);
   f.set_attr("/stats", "last_max_overlap_ratio", s.stats.last_max_overlap_ratio);
 }
@@ -211,6 +215,9 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   q.gamma_dot = f.attr_double("/params", "gamma_dot");
   q.kappa = f.attr_double("/params", "kappa");
   q.skin = f.attr_double("/params", "skin");
+  // Files from before the shear-field criterion go on with it, from a field of zero strain
+  // (a list built at their build positions is then checked as by the plain criterion).
+  q.flow_skin = !f.has_attr("/params", "flow_skin") || f.attr_int("/params", "flow_skin") != 0;
   q.integrator = parse_integrator(f.attr_string("/params", "integrator"));
 
   for (int k = 0; k < kNumKinds; ++k) {
@@ -244,7 +251,8 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   }
   std::vector<double> bx, by, bz;
   split(read_n3(f, "/neighbour/build_position", n), bx, by, bz);
-  s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), h);
+  const double strain = f.has_attr("/neighbour", "affine_strain") ? f.attr_double("/neighbour", "affine_strain") : 0.0;
+  s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), h, strain);
   s.stats.neighbour_builds = std::uint64_t(f.attr_int("/neighbour", "builds"));
   s.stats.max_overlap_ratio = f.attr_double("/stats", "max_overlap_ratio");
   s.stats.last_max_overlap_ratio = f.attr_double("/stats", "last_max_overlap_ratio");

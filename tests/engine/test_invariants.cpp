@@ -121,15 +121,46 @@ TEST(Invariants, AFineContactHasItsOwnBound) {
   EXPECT_NE(violation(scene(0.3, 0.0), {0.2}), "");
 }
 
-TEST(Invariants, EnergyGrowthInAnUndrivenSceneStopsTheStage) {
-  // Settling at the full Rayleigh time is unstable for this stiffness: the stage must stop
-  // through the energy invariant, say why, and leave a diagnostic checkpoint, not a bed.
+TEST(Invariants, EnergyGrowthInAnUndrivenSceneIsNamed) {
+  // Two spheres apart under gravity (no contact, so no elastic allowance): the energy may
+  // fall, and rise by less than its tolerance, 1e-4 N m g d; a rise beyond it is named.
+  System s = two_spheres(1.5);
+  s.params.gravity = 9.81;
+  InvariantOptions o;
+  o.check_energy = true;
+  InvariantGuard guard(s, o);
+  const double m = s.particles.mass[0], d = s.box.d;
+  const double tolerance = o.energy_tolerance * 2 * m * s.params.gravity * d;  // 2 bed spheres
+  guard.check(s, true);
+  auto kick_to = [&](double kinetic) { s.particles.vx[0] = std::sqrt(2 * kinetic / m); };
+  kick_to(0.5 * tolerance);
+  EXPECT_NO_THROW(guard.check(s, true));
+  s.particles.y[1] -= 0.1 * d;  // falls by 500 tolerances: the lowest energy follows
+  guard.check(s, true);
+  kick_to(0.5 * tolerance + 0.9 * tolerance);  // 0.9 tolerances above the new lowest
+  EXPECT_NO_THROW(guard.check(s, true));
+  kick_to(0.5 * tolerance + 1.1 * tolerance);
+  std::string m_text;
+  try {
+    guard.check(s, true);
+  } catch (const InvariantViolation& e) {
+    m_text = e.what();
+  }
+  EXPECT_NE(m_text.find("grew by"), std::string::npos) << m_text;
+  EXPECT_NE(m_text.find("timestep"), std::string::npos) << m_text;
+}
+
+TEST(Invariants, AnUnstableTimestepStopsTheStage) {
+  // Settling under P0 = 500 Pa at the full Rayleigh time is unstable for this stiffness (at
+  // 0.2 of it the same bed settles: phi 0.584): the stage must stop through an invariant
+  // (here the overlap bound, early and deterministically: step 635), say why, and leave a
+  // diagnostic checkpoint, not a bed.
   namespace fs = std::filesystem;
   const std::string out = (fs::temp_directory_path() / ("percola_inv_" + std::to_string(::getpid()) + ".h5")).string();
   const std::string diag = out.substr(0, out.size() - 3) + ".diagnostic.h5";
   const std::string log = out + ".log";
   const int status = std::system((std::string(PERCOLA_BIN_DIR) + "/percola-prepare --quiet --lx 8 --lz 6 --height 10 "
-                                  "--dt-fraction 1 --out " + out + " > /dev/null 2> " + log).c_str());
+                                  "--overburden-pressure 500 --dt-fraction 1 --out " + out + " > /dev/null 2> " + log).c_str());
   EXPECT_NE(status, 0);
   EXPECT_FALSE(fs::exists(out));
   EXPECT_TRUE(fs::exists(diag));

@@ -65,8 +65,13 @@ TEST(Restart, CheckpointContinuesBitForBit) {
   first.run(n / 2);
   const std::string path =
       (std::filesystem::temp_directory_path() / ("percola_restart_" + std::to_string(::getpid()) + ".h5")).string();
+  // Mid-list: the shear field of the skin criterion has strained since the last build,
+  // and the file carries that strain.
+  EXPECT_NE(first.affine_strain(), 0.0);
   write_checkpoint(path, first, "test", "restart test");
   System resumed = read_checkpoint(path);
+  EXPECT_EQ(resumed.affine_strain(), first.affine_strain());
+  EXPECT_EQ(resumed.affine_height(), first.affine_height());
   resumed.params.threads = 1;
   std::filesystem::remove(path);
   resumed.run(n - n / 2);

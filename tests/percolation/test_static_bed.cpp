@@ -2,7 +2,7 @@
 // - above the free-sifting threshold (R = 8) every fine crosses the band, at the static
 //   percolation velocity v_ps* = c1 = 0.09 sqrt(R) of the published study;
 // - below it (R = 3) fines are trapped within a few bed diameters of the top: the mean
-//   depth below insertion saturates and no fine reaches the band.
+//   depth below insertion saturates, no fine passes the band and few reach it.
 // A static bed barely moves, so the tracer coupling (cheap) is exact up to the fine's push
 // on the bed; the two-way coupling is compared with it in test_coupling.cpp.
 #include <gtest/gtest.h>
@@ -68,7 +68,7 @@ TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
   o.coupling = Coupling::Tracer;
   o.gamma_dot = 0.0;
   o.passes = 0;
-  o.active_fines = 8;
+  o.active_fines = 24;
   o.max_time = 0.6;
   o.seed = 5;
   ShearRun run(std::move(bed), o);
@@ -85,14 +85,18 @@ TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
   std::printf("static bed, R = 3: mean depth below insertion %.3f d at 0.05 s, %.3f d at 0.3 s, "
               "%.3f d at 0.58 s; %lld of %lld fines never reached the band; %zu trap events\n",
               early, middle, late, (long long)m.n_never_reached_band, (long long)m.n_inserted, r.traps.size());
-  // Counts: nobody reaches the band (0.8 h, about 4 d below the top plane).
+  // Counts: nobody passes the band (0.8 h, about 4 d below the top plane), and few reach it.
+  // Which fines reach it depends on the bed's trajectory down to rounding (a tracer fine
+  // pressed into a throat between two bed spheres can be squeezed through it): 0 of 8, 2 of
+  // 8 and 1 of 8 with three builds of the engine that differ only in rounding, 2 of 24 at
+  // two seeds; so 24 fines, and at most a sixth of them.
   EXPECT_EQ(m.n_passes, 0);
-  EXPECT_EQ(m.n_never_reached_band, m.n_inserted);
+  EXPECT_GE(6 * m.n_never_reached_band, 5 * m.n_inserted);
   EXPECT_EQ(m.n_inserted, o.active_fines);
-  EXPECT_TRUE(std::isnan(m.v_p)) << "no band residence, so no v_p";
   // Saturation within a few bed diameters: after the first 0.3 s the mean depth grows by
-  // less than 15 % of what it reached in them (measured 0.2 % and 5 % with two builds of the
-  // engine), and every fine is held (a censored trapping event open at the end).
+  // less than 15 % of what it reached in them (measured 0.2 %, 5 %, 2 % and 7 % with builds
+  // of the engine that differ in rounding), and every fine is held (a censored trapping
+  // event open at the end).
   EXPECT_LT(late, 3.0);
   EXPECT_LT(late - middle, 0.15 * middle);
   int open_traps = 0;
