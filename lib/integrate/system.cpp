@@ -419,41 +419,16 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
     if (full) {
       std::memcpy(sa, P.slot_i.data() + q, sizeof sa);
       std::memcpy(sb, P.slot_j.data() + q, sizeof sb);
-      const vdouble shx = vload(P.shift_x.data() + q), shz = vload(P.shift_z.data() + q);
-      in.rstar = vload(P.radius_star.data() + q), in.mstar = vload(P.mass_star.data() + q);
-      in.xx = vload(P.xi_x.data() + q), in.xy = vload(P.xi_y.data() + q), in.xz = vload(P.xi_z.data() + q);
-      in.dx = shx, in.dz = shz;
+      in.dx = vload(P.shift_x.data() + q), in.dz = vload(P.shift_z.data() + q);
     } else {
       // The padding lanes: two particles one metre apart, of radius 0.
-      in.dx = in.dz = in.rstar = in.mstar = in.xx = in.xy = in.xz = vsplat(0.0);
+      in.dx = in.dz = vsplat(0.0);
       for (int l = 0; l < kVec; ++l) {
         const bool real = l < lanes;
         sa[l] = real ? P.slot_i[q + l] : dummy;
         sb[l] = real ? P.slot_j[q + l] : dummy + 1;
-        if (!real) continue;
-        in.dx[l] = P.shift_x[q + l], in.dz[l] = P.shift_z[q + l];
-        in.rstar[l] = P.radius_star[q + l], in.mstar[l] = P.mass_star[q + l];
-        in.xx[l] = P.xi_x[q + l], in.xy[l] = P.xi_y[q + l], in.xz[l] = P.xi_z[q + l];
+        if (real) in.dx[l] = P.shift_x[q + l], in.dz[l] = P.shift_z[q + l];
       }
-    }
-    // Law constants: one law for the whole vector (the common case) or lane by lane.
-    std::uint8_t lw[kVec];
-    for (int l = 0; l < kVec; ++l) lw[l] = l < lanes ? P.law[q + l] : P.law[q];
-    bool uniform = true;
-    for (int l = 1; l < kVec; ++l) uniform = uniform && lw[l] == lw[0];
-    if (uniform) {
-      const Law& L = laws[lw[0]];
-      in.kn = vsplat(L.kn), in.sn = vsplat(L.sn), in.kt = vsplat(L.kt);
-      in.damping = vsplat(L.damping), in.mu = vsplat(L.friction), in.gamma_ratio = vsplat(L.gamma_ratio);
-    } else {
-      alignas(64) double kn[kVec], sn[kVec], kt[kVec], damping[kVec], mu[kVec], gr[kVec];
-      for (int l = 0; l < kVec; ++l) {
-        const Law& L = laws[lw[l]];
-        kn[l] = L.kn, sn[l] = L.sn, kt[l] = L.kt, damping[l] = L.damping, mu[l] = L.friction;
-        gr[l] = L.gamma_ratio;
-      }
-      in.kn = vload(kn), in.sn = vload(sn), in.kt = vload(kt), in.damping = vload(damping), in.mu = vload(mu);
-      in.gamma_ratio = vload(gr);
     }
     vdouble xa, ya, za, ra, xb, yb, zb, rb;
     load_columns(pos_base, 4, sa, xa, ya, za, ra);
@@ -478,6 +453,35 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
         }
       }
       continue;
+    }
+    if (full) {
+      in.rstar = vload(P.radius_star.data() + q), in.mstar = vload(P.mass_star.data() + q);
+      in.xx = vload(P.xi_x.data() + q), in.xy = vload(P.xi_y.data() + q), in.xz = vload(P.xi_z.data() + q);
+    } else {
+      in.rstar = in.mstar = in.xx = in.xy = in.xz = vsplat(0.0);
+      for (int l = 0; l < lanes; ++l) {
+        in.rstar[l] = P.radius_star[q + l], in.mstar[l] = P.mass_star[q + l];
+        in.xx[l] = P.xi_x[q + l], in.xy[l] = P.xi_y[q + l], in.xz[l] = P.xi_z[q + l];
+      }
+    }
+    // Law constants: one law for the whole vector (the common case) or lane by lane.
+    std::uint8_t lw[kVec];
+    for (int l = 0; l < kVec; ++l) lw[l] = l < lanes ? P.law[q + l] : P.law[q];
+    bool uniform = true;
+    for (int l = 1; l < kVec; ++l) uniform = uniform && lw[l] == lw[0];
+    if (uniform) {
+      const Law& L = laws[lw[0]];
+      in.kn = vsplat(L.kn), in.sn = vsplat(L.sn), in.kt = vsplat(L.kt);
+      in.damping = vsplat(L.damping), in.mu = vsplat(L.friction), in.gamma_ratio = vsplat(L.gamma_ratio);
+    } else {
+      alignas(64) double kn[kVec], sn[kVec], kt[kVec], damping[kVec], mu[kVec], gr[kVec];
+      for (int l = 0; l < kVec; ++l) {
+        const Law& L = laws[lw[l]];
+        kn[l] = L.kn, sn[l] = L.sn, kt[l] = L.kt, damping[l] = L.damping, mu[l] = L.friction;
+        gr[l] = L.gamma_ratio;
+      }
+      in.kn = vload(kn), in.sn = vload(sn), in.kt = vload(kt), in.damping = vload(damping), in.mu = vload(mu);
+      in.gamma_ratio = vload(gr);
     }
     vdouble vxa, vya, vza, unused, vxb, vyb, vzb;
     load_columns(mot_base, 8, sa, vxa, vya, vza, unused);
