@@ -283,6 +283,7 @@ FINES3 = 100              # fines of the LIGGGHTS batch = percola's --active-fin
 PASSES3 = 80              # passes collected by every code
 MAX_TIME3 = 6.0           # s of simulated time at most
 JACKKNIFE_BATCHES = 20    # percola-shear's default --batches
+TRACER_REPS = 3           # identical tracer runs of section 3; the median wall time is reported
 OVERLAP_BOUND = 2.0      # percola-shear --overlap-bound (fraction of the smaller radius). Its default (10x the
                          # static Hertz overlap under the load, 0.24 here) stopped the two-way run: a fine
                          # squeezed between the top lattice and the bed reached 0.5 of its radius (soft
@@ -634,9 +635,20 @@ def section3(bin_dir, dump, work, reuse):
     gamma_dot = GD_STAR * math.sqrt(G / d)
     runs = {}
     for coupling in ("tracer", "two-way"):
-        log(f"section 3: percola-shear {coupling}, R = {R3}, {FINES3} active fines, {PASSES3} passes, 1 thread")
-        runs[f"percola_{coupling}"] = shear_run(bin_dir, bed_path, w3, f"shear_{coupling}", R3, coupling, gamma_dot,
-                                                bed["P0"], PASSES3, FINES3, MAX_TIME3, bed["dt_fraction"])
+        # The tracer run is short: TRACER_REPS identical runs (the same seed, bit-identical results), the median
+        # wall time reported, as this shared machine's speed drifts by tens of percent within minutes.
+        reps = TRACER_REPS if coupling == "tracer" else 1
+        done = []
+        for rep in range(reps):
+            log(f"section 3: percola-shear {coupling}, R = {R3}, {FINES3} active fines, {PASSES3} passes, 1 thread"
+                + (f" (run {rep + 1}/{reps})" if reps > 1 else ""))
+            done.append(shear_run(bin_dir, bed_path, w3, f"shear_{coupling}", R3, coupling, gamma_dot,
+                                  bed["P0"], PASSES3, FINES3, MAX_TIME3, bed["dt_fraction"]))
+        done.sort(key=lambda j: j["process_seconds"])
+        chosen = dict(done[len(done) // 2])
+        chosen["repeat_process_seconds"] = [j["process_seconds"] for j in done]
+        chosen["repeat_cpu_seconds"] = [j["cpu_seconds"] for j in done]
+        runs[f"percola_{coupling}"] = chosen
     dt_fine = runs["percola_two-way"]["dt_fine"]
     runs["LIGGGHTS"] = liggghts_percolation(bed, w3, R3, gamma_dot, FINES3, PASSES3, MAX_TIME3, dt_fine, reuse)
     L = runs["LIGGGHTS"]
@@ -1012,6 +1024,12 @@ def markdown_percolation(res):
                  f"{x['v_p_star']:.4f} ± {x['v_p_star_stderr']:.4f} | {dv} | {x['v_rms_star']:.4f} ± {x['v_rms_star_stderr']:.4f} | "
                  f"{x['peak_rss_mib']:.1f} | {x['load_before']:.1f} |")
     L.append("")
+    if "repeat_process_seconds" in T:
+        L.append(f"The tracer row is the median of {len(T['repeat_process_seconds'])} identical runs (same seed, "
+                 f"bit-identical results): wall " + ", ".join(f"{x:.1f}" for x in T["repeat_process_seconds"]) +
+                 " s, CPU " + ", ".join(f"{x:.1f}" for x in T["repeat_cpu_seconds"]) + " s; against LIGGGHTS's "
+                 f"{G_['process_seconds']:.1f} s these are " +
+                 ", ".join(f"{G_['process_seconds'] / x:.1f}x" for x in T["repeat_process_seconds"]) + ".\n")
     ok = abs(T["v_p_star_difference_in_combined_se_vs_liggghts"]) < 3 and abs(W["v_p_star_difference_in_combined_se_vs_liggghts"]) < 3
     L.append(f"Targets (measured, not asserted): percola tracer at least 20x faster than LIGGGHTS on the same number of "
              f"passes: **{T['speedup_vs_liggghts']:.1f}x** ({'met' if T['speedup_vs_liggghts'] >= 20 else 'NOT met'}); "

@@ -402,7 +402,8 @@ template <bool Improved>
 // once, in list order (one thread only); without, each pair writes its PairForce for the
 // gather. Either way a particle's sum has the same terms in the same order, with the same
 // operations (std::fma), so the two give bit-identical forces; pairs out of contact,
-// whose terms are zeros, are left out of the sums.
+// whose terms are zeros, are left out of both (a sum that starts at +0 is changed by no
+// zero term).
 template <bool Improved, class Law, class Position, class Motion, class Sum>
 void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint32_t dummy,
                  const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio,
@@ -440,15 +441,14 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
     // No lane in contact: the law's outputs are zero force and zero history, as
     // contact_law() gives them.
     if (bits(in.dx * in.dx + in.dy * in.dy + in.dz * in.dz < in.reach * in.reach) == 0) {
+      // (The gather reads no record of a pair out of contact, so none is written.)
       if (full) {
         const vdouble zero = vsplat(0.0);
         vstore(P.xi_x.data() + q, zero), vstore(P.xi_y.data() + q, zero), vstore(P.xi_z.data() + q, zero);
-        if (!sums) std::memset(static_cast<void*>(P.force.data() + q), 0, kVec * sizeof(PairForce));
         std::memset(P.touching.data() + q, 0, kVec);
       } else {
         for (int l = 0; l < lanes; ++l) {
           P.xi_x[q + l] = P.xi_y[q + l] = P.xi_z[q + l] = 0;
-          if (!sums) P.force[q + l] = PairForce{};
           P.touching[q + l] = 0;
         }
       }
@@ -633,6 +633,9 @@ void System::evaluate_forces(bool kick, bool pack) {
       } else {
         for (std::uint32_t e = P.offset[k]; e < P.offset[k + 1]; ++e) {
           const std::uint32_t code = P.gather[e];
+          // Pairs out of contact add zeros, which change no sum: left out, as the sums of
+          // one thread leave them out.
+          if (!P.touching[code >> 1]) continue;
           const PairForce& F = P.force[code >> 1];
           // j gets the opposite force: adding -F is subtracting F, exactly; the sign from
           // a table, since a branch on it would be mispredicted half the time.
