@@ -1117,14 +1117,25 @@ def markdown_speed_vs_error(res):
              "contact-time errors about in proportion to dt (first order) and the elastic gas's energy drift about as "
              "dt^2 (" + ", ".join(f"{det[f]['gas_max_relative_energy_error']:.1e}" for f in fr) + " at " + ", ".join(fr)
              + "), except the restitution of e = 0.8, whose phase-averaged error at the largest fraction is smaller than at "
-             "0.2 (a contact resolved by a handful of steps; the worst phase is in bench.json). The statistical "
-             "differences of v_p* and v_rms* are all within noise at these run lengths (a few per cent standard error): "
-             "no timestep-fraction or coupling error is resolvable here, so on this case the cheapest run (tracer at 0.3) "
-             "gives the same answer as the most expensive (two-way at 0.05) at "
-             + (lambda a, b: f"{a / b:.0f}x" if b > 0 else "-")(
-                 next(r["process_seconds"] for r in s["runs"] if r["coupling"] == "two-way" and r["dt_fraction_requested"] == min(FRACTIONS4)),
-                 next(r["process_seconds"] for r in s["runs"] if r["coupling"] == "tracer" and r["dt_fraction_requested"] == max(FRACTIONS4)))
-             + " less wall time. Wall times were measured on the shared, loaded machine (load column).\n")
+             "0.2 (a contact resolved by a handful of steps; the worst phase is in bench.json). ")
+    ref_run = next(r for r in s["runs"] if r["coupling"] == "two-way" and r["dt_fraction_requested"] == min(FRACTIONS4))
+    ok_runs = [r for r in noisy if f"{r['coupling']} {r['dt_fraction_requested']:g}" in within]
+    if not outside:
+        tail = ("The statistical differences of v_p* and v_rms* are all within noise at these run lengths (a few per cent "
+                "standard error): no timestep-fraction or coupling error is resolvable here, so on this case the cheapest "
+                "run gives the same answer as the most expensive (two-way at " + f"{min(FRACTIONS4):g}) at ")
+    else:
+        worst = max((r for r in noisy if f"{r['coupling']} {r['dt_fraction_requested']:g}" in outside),
+                    key=lambda r: max(abs(r["v_p_star_difference_in_combined_se"]), abs(r["v_rms_star_difference_in_combined_se"])))
+        tail = (f"Outside the noise ({', '.join(outside)}) the difference is resolved at these run lengths (the "
+                f"largest, {worst['coupling']} at {worst['dt_fraction_requested']:g}: v_p* "
+                f"{worst['v_p_star_difference_in_combined_se']:+.1f}, v_rms* {worst['v_rms_star_difference_in_combined_se']:+.1f} "
+                "combined SE), so such a run is no substitute for the reference; the cheapest run within noise gives the "
+                "same answer as the most expensive (two-way at " + f"{min(FRACTIONS4):g}) at ")
+    cheapest = min(ok_runs, key=lambda r: r["process_seconds"]) if ok_runs else None
+    L[-1] += tail + (f"{ref_run['process_seconds'] / cheapest['process_seconds']:.0f}x less wall time ({cheapest['coupling']} at "
+                     f"{cheapest['dt_fraction_requested']:g})" if cheapest else "-") + \
+        ". Wall times were measured on the shared machine (load column).\n"
     L.append("![wall time against error](speed_vs_error.png)\n")
     return L
 
