@@ -40,19 +40,8 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
-int run_command(const std::string& command) {
-  const int status = std::system(command.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string slurp(const std::string& path) {
-  std::string text;
-  FILE* f = std::fopen(path.c_str(), "r");
-  char buf[4096];
-  while (f && std::fgets(buf, sizeof buf, f)) text += buf;
-  if (f) std::fclose(f);
-  return text;
-}
+using test::run_command;
+using test::slurp;
 
 std::string last_line(const std::string& text) {
   std::istringstream in(text);

@@ -120,10 +120,7 @@ class System {
   // to the top lattice's (the rate is the top wall's x speed over that height). Zero
   // without walls to define it.
   double affine_strain() const { return affine_strain_; }
-  double affine_y0() const { return affine_y0_; }
   double affine_height() const { return affine_height_; }
-  // The largest r_i + r_j of the particles at the build (bounds every listed reach but skin).
-  double reach_max() const { return reach_max_; }
   const std::vector<double>& build_x() const { return build_x_; }
   const std::vector<double>& build_y() const { return build_y_; }
   const std::vector<double>& build_z() const { return build_z_; }

@@ -164,13 +164,7 @@ TEST(Invariants, AnUnstableTimestepStopsTheStage) {
   EXPECT_NE(status, 0);
   EXPECT_FALSE(fs::exists(out));
   EXPECT_TRUE(fs::exists(diag));
-  std::string text;
-  {
-    FILE* f = std::fopen(log.c_str(), "r");
-    char buf[4096];
-    while (f && std::fgets(buf, sizeof buf, f)) text += buf;
-    if (f) std::fclose(f);
-  }
+  const std::string text = test::slurp(log);
   EXPECT_NE(text.find("timestep"), std::string::npos) << text;
   EXPECT_NE(text.find("step "), std::string::npos) << text;
   fs::remove(diag);

@@ -100,7 +100,6 @@ TEST(Neighbour, ShearAllowanceIsExactAtTheWorstOrientation) {
     const double m = std::hypot(mx, my);
     const double gap_at_allowance = m - 2 * a;
     EXPECT_NEAR(gap_at_allowance, c, 1e-9 * c) << "strain " << strain;
-    EXPECT_GE(gap_at_allowance, c * (1 - 1e-9)) << "strain " << strain;
   }
   // The strain alone can use up the skin.
   EXPECT_LT(affine_skin_allowance(0.5, c, skin), 0);
@@ -137,15 +136,11 @@ std::uint64_t sheared_box_builds(bool flow_skin) {
   s.set_timestep_fraction(0.2);
   s.initialise();
   NeighbourGeometry touching{s.box.Lx, s.box.Lz, 0.0};
-  auto listed_now = [&] {
-    auto l = listed(s);
-    return l;
-  };
   const std::uint64_t builds0 = s.stats.neighbour_builds;
   for (int n = 0; n < 8000; ++n) {
     s.step();
     if (n % 4 != 0) continue;
-    const auto list = listed_now();
+    const auto list = listed(s);
     for (const auto& pr : brute_force_pairs(s.particles, touching)) {
       if (!std::binary_search(list.begin(), list.end(), pr)) {
         ADD_FAILURE() << "touching pair " << pr.first << "-" << pr.second << " missing at step " << n;

@@ -1,7 +1,12 @@
 #pragma once
-// Small scenes for the engine tests.
+// Small scenes for the engine tests, and the helpers of the tests that run a stage.
+#include <sys/wait.h>
+
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
+#include <string>
 
 #include "integrate/system.hpp"
 #include "scene/scene.hpp"
@@ -9,6 +14,22 @@
 namespace percola::test {
 
 inline double sphere_mass(double r, double rho = 2500) { return rho * 4.0 / 3.0 * M_PI * r * r * r; }
+
+// A shell command's exit status (-1 if it did not exit normally).
+inline int run_command(const std::string& command) {
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// A whole text file ("" if it cannot be read).
+inline std::string slurp(const std::string& path) {
+  std::string text;
+  FILE* f = std::fopen(path.c_str(), "r");
+  char buf[4096];
+  while (f && std::fgets(buf, sizeof buf, f)) text += buf;
+  if (f) std::fclose(f);
+  return text;
+}
 
 // An empty periodic box of Lx x Lz with the bottom plane at y = 0 and a fixed, massless
 // top plane at y = height, no gravity, every pair with restitution e and friction mu.

@@ -15,19 +15,8 @@ namespace {
 namespace fs = std::filesystem;
 using namespace percola;
 
-int run(const std::string& command) {
-  const int status = std::system(command.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string slurp(const std::string& path) {
-  std::string text;
-  FILE* f = std::fopen(path.c_str(), "r");
-  char buf[4096];
-  while (f && std::fgets(buf, sizeof buf, f)) text += buf;
-  if (f) std::fclose(f);
-  return text;
-}
+using test::run_command;
+using test::slurp;
 
 // Row 6: a timestep of 0.8 Rayleigh times is measurably unstable for a bed sheared at
 // gd* = 1.5 under the P0 that holds phi near 0.575 (22.8 kPa on Y = 5e7 Pa; 0.5 runs with
@@ -37,8 +26,8 @@ std::string slurp(const std::string& path) {
 TEST(HardCases, TimestepTooLargeStopsThroughTheInvariants) {
   const std::string bin = PERCOLA_BIN_DIR;
   const std::string stem = (fs::temp_directory_path() / ("percola_hard6_" + std::to_string(::getpid()))).string();
-  ASSERT_EQ(run(bin + "/percola-prepare --quiet --lx 8 --lz 6 --height 10 --seed 8 --out " + stem + "_bed.h5 > /dev/null"), 0);
-  const int rc = run(bin + "/percola-equilibrate --quiet --in " + stem + "_bed.h5 --out " + stem + "_eq.h5 --gamma-dot 66.44 "
+  ASSERT_EQ(run_command(bin + "/percola-prepare --quiet --lx 8 --lz 6 --height 10 --seed 8 --out " + stem + "_bed.h5 > /dev/null"), 0);
+  const int rc = run_command(bin + "/percola-equilibrate --quiet --in " + stem + "_bed.h5 --out " + stem + "_eq.h5 --gamma-dot 66.44 "
                      "--dt-fraction 0.8 --verify-strain 1 > /dev/null 2> " + stem + ".log");
   const std::string log = slurp(stem + ".log");
   EXPECT_NE(rc, 0);
