@@ -74,7 +74,10 @@ void System::set_timestep_fraction(double fraction) {
 
 void System::sync_top_particles() {
   auto& p = particles;
-  for (std::size_t k = 0; k < p.size(); ++k) {
+  const bool listed = build_x_.size() == p.size();  // top_members_ is that of these particles
+  const std::size_t count = listed ? top_members_.size() : p.size();
+  for (std::size_t e = 0; e < count; ++e) {
+    const std::size_t k = listed ? top_members_[e] : e;
     if (p.kind_of(k) != Kind::TopWall) continue;
     p.vx[k] = top.vx;
     p.vy[k] = top.vy;
@@ -106,6 +109,7 @@ void System::build_from(const std::vector<double>& xb, const std::vector<double>
   NeighbourGeometry g{box.Lx, box.Lz, params.skin,
                       top.mass > 0 ? top.mass : std::numeric_limits<double>::infinity()};
   build_pair_list(xb, yb, zb, particles, g, pairs_, search_, params.threads);
+  ++list_version_;
   build_x_ = xb;
   build_y_ = yb;
   build_z_ = zb;
@@ -115,10 +119,11 @@ void System::build_from(const std::vector<double>& xb, const std::vector<double>
   const auto& p = particles;
   double y0 = 0, y1 = 0, rmax = 0;
   std::size_t n0 = 0, n1 = 0;
+  top_members_.clear();
   for (std::size_t k = 0; k < p.size(); ++k) {
     rmax = std::max(rmax, p.radius[k]);
     if (p.kind_of(k) == Kind::BottomWall) y0 += yb[k], ++n0;
-    if (p.kind_of(k) == Kind::TopWall) y1 += yb[k], ++n1;
+    if (p.kind_of(k) == Kind::TopWall) y1 += yb[k], ++n1, top_members_.push_back(std::uint32_t(k));
   }
   affine_y0_ = n0 > 0 ? y0 / double(n0) : box.y_bottom;
   const double top_y = n1 > 0 ? y1 / double(n1) : top.y;
@@ -398,16 +403,34 @@ template <bool Improved>
   return out;
 }
 
-// With `sums`, each pair in contact adds its force and torques to its two slots' sums at
-// once, in list order (one thread only); without, each pair writes its PairForce for the
-// gather. Either way a particle's sum has the same terms in the same order, with the same
-// operations (std::fma), so the two give bit-identical forces; pairs out of contact,
-// whose terms are zeros, are left out of both (a sum that starts at +0 is changed by no
-// zero term).
-template <bool Improved, class Law, class Position, class Motion, class Sum>
+// With `sums`, each pair in contact adds its force and torques at once to the sums of
+// those of its two slots that this thread owns (`owner[slot] == me`; every slot when
+// `owner` is null), in list order, and writes its PairForce for the gather where a slot is
+// another thread's; without `sums`, every pair writes its PairForce. A slot's owner is the
+// thread whose range holds the slot's first pair, and the gather adds the later threads'
+// terms after the owner's, in list order: a particle's sum has the same terms in the same
+// order, with the same operations (std::fma), for any number of threads, so the forces
+// are bit-identical. Pairs out of contact, whose terms are zeros, are left out (a sum
+// that starts at +0 is changed by no zero term).
+// Lane l's contact flag (bit l of `touch`) as byte l of dst, for the kVec lanes.
+inline void store_touching(std::uint8_t* dst, unsigned touch) {
+  if constexpr (kVec == 4) {
+    // Byte l of entry b is bit l of b.
+    static constexpr std::uint32_t kBytes[16] = {
+        0x00000000, 0x00000001, 0x00000100, 0x00000101, 0x00010000, 0x00010001, 0x00010100, 0x00010101,
+        0x01000000, 0x01000001, 0x01000100, 0x01000101, 0x01010000, 0x01010001, 0x01010100, 0x01010101};
+    std::uint32_t w = kBytes[touch & 15u];
+    if constexpr (std::endian::native == std::endian::big) w = __builtin_bswap32(w);
+    std::memcpy(dst, &w, 4);
+  } else {
+    for (int l = 0; l < kVec; ++l) dst[l] = (touch >> l) & 1u;
+  }
+}
+
+template <bool Improved, bool Shared, class Law, class Position, class Motion, class Sum>
 void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint32_t dummy,
                  const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio,
-                 Sum* sums) {
+                 Sum* sums, const std::uint16_t* owner, std::uint16_t me) {
   static_assert(sizeof(Position) == 4 * sizeof(double) && sizeof(Motion) == 8 * sizeof(double));
   const double* pos_base = &pos[0].x;
   const double* mot_base = &mot[0].vx;
@@ -509,15 +532,23 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
       }
       for (int l = 0; l < lanes; ++l) {
         if (!out.touch[l]) continue;
-        Sum& a = sums[sa[l]];
-        Sum& b = sums[sb[l]];
         const double fx = out.fx[l], fy = out.fy[l], fz = out.fz[l];
         const double cx = out.cx[l], cy = out.cy[l], cz = out.cz[l];
-        const double r_a = ra[l], r_b = rb[l];
-        a.fx = std::fma(1.0, fx, a.fx), a.fy = std::fma(1.0, fy, a.fy), a.fz = std::fma(1.0, fz, a.fz);
-        a.tx = std::fma(-r_a, cx, a.tx), a.ty = std::fma(-r_a, cy, a.ty), a.tz = std::fma(-r_a, cz, a.tz);
-        b.fx = std::fma(-1.0, fx, b.fx), b.fy = std::fma(-1.0, fy, b.fy), b.fz = std::fma(-1.0, fz, b.fz);
-        b.tx = std::fma(-r_b, cx, b.tx), b.ty = std::fma(-r_b, cy, b.ty), b.tz = std::fma(-r_b, cz, b.tz);
+        // (With one thread, `Shared` false, every slot is this thread's.)
+        const bool mine_a = !Shared || owner[sa[l]] == me, mine_b = !Shared || owner[sb[l]] == me;
+        if (mine_a) {
+          Sum& a = sums[sa[l]];
+          const double r_a = ra[l];
+          a.fx = std::fma(1.0, fx, a.fx), a.fy = std::fma(1.0, fy, a.fy), a.fz = std::fma(1.0, fz, a.fz);
+          a.tx = std::fma(-r_a, cx, a.tx), a.ty = std::fma(-r_a, cy, a.ty), a.tz = std::fma(-r_a, cz, a.tz);
+        }
+        if (mine_b) {
+          Sum& b = sums[sb[l]];
+          const double r_b = rb[l];
+          b.fx = std::fma(-1.0, fx, b.fx), b.fy = std::fma(-1.0, fy, b.fy), b.fz = std::fma(-1.0, fz, b.fz);
+          b.tx = std::fma(-r_b, cx, b.tx), b.ty = std::fma(-r_b, cy, b.ty), b.tz = std::fma(-r_b, cz, b.tz);
+        }
+        if (!(mine_a && mine_b)) P.force[q + l] = {fx, fy, fz, cx, cy, cz, 0, 0};
       }
     } else if (full) {
       vstore(P.xi_x.data() + q, out.xx), vstore(P.xi_y.data() + q, out.xy), vstore(P.xi_z.data() + q, out.xz);
@@ -539,7 +570,10 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
         P.force[q + l] = {out.fx[l], out.fy[l], out.fz[l], out.cx[l], out.cy[l], out.cz[l], 0, 0};
       }
     }
-    for (int l = 0; l < lanes; ++l) P.touching[q + l] = out.touch[l] != 0;
+    if (full)
+      store_touching(P.touching.data() + q, bits(out.touch));
+    else
+      for (int l = 0; l < lanes; ++l) P.touching[q + l] = out.touch[l] != 0;
   }
   for (int l = 0; l < kVec; ++l) max_ratio = std::max(max_ratio, worst[l]);
 }
@@ -561,9 +595,91 @@ void System::size_packed_storage() {
   }
 }
 
-void System::evaluate_forces(bool kick, bool pack) {
+void balance_ranges(std::vector<double>& f, const std::vector<double>& time) {
+  const std::size_t T = time.size();
+  double total = 0;
+  bool measured = f.size() == T + 1;
+  for (double t : time) measured = measured && t > 0, total += t;
+  if (!measured) {
+    f.resize(T + 1);
+    for (std::size_t b = 0; b <= T; ++b) f[b] = double(b) / double(T);
+    return;
+  }
+  std::vector<double> g(T + 1, 0.0);
+  g[T] = 1;
+  double before = 0;  // the time of the ranges before range u
+  std::size_t u = 0;
+  for (std::size_t b = 1; b < T; ++b) {
+    const double target = total * double(b) / double(T);
+    while (u + 1 < T && before + time[u] < target) before += time[u], ++u;
+    g[b] = f[u] + (f[u + 1] - f[u]) * std::clamp((target - before) / time[u], 0.0, 1.0);
+    g[b] = std::max(g[b], g[b - 1]);
+  }
+  f = g;
+}
+
+namespace {
+void bounds_of(const std::vector<double>& f, std::size_t size, std::vector<std::size_t>& out) {
+  out.resize(f.size());
+  for (std::size_t b = 0; b < f.size(); ++b) out[b] = std::size_t(std::llround(f[b] * double(size)));
+  out.front() = 0, out.back() = size;
+  for (std::size_t b = 1; b < out.size(); ++b) out[b] = std::clamp(out[b], out[b - 1], size);
+}
+}  // namespace
+
+void System::partition_for_threads(int threads) {
+  const PairTable& P = pairs_;
+  if (parts_threads_ == threads && parts_list_ == list_version_) return;
+  const std::size_t npairs = P.size(), nslots = P.order.size(), T = std::size_t(threads);
+  if (parts_threads_ != threads) {
+    thread_times_.assign(T, ThreadTimes{});
+    pair_fractions_.clear(), slot_fractions_.clear();
+  }
+  std::vector<double> time(T);
+  for (std::size_t t = 0; t < T; ++t) time[t] = thread_times_[t].pairs;
+  balance_ranges(pair_fractions_, time);
+  for (std::size_t t = 0; t < T; ++t) time[t] = thread_times_[t].slots;
+  balance_ranges(slot_fractions_, time);
+  thread_times_.assign(T, ThreadTimes{});
+  bounds_of(pair_fractions_, npairs, pair_bounds_);
+  bounds_of(slot_fractions_, nslots, slot_bounds_);
+
+  slot_owner_.assign(nslots + 2, 0);
+  slot_tail_.assign(nslots + 2, 0);
+  for (std::size_t s = 0; s < nslots; ++s) {
+    const std::uint32_t k = P.order[s];
+    const std::uint32_t e0 = P.offset[k], e1 = P.offset[k + 1];
+    std::size_t t = 0;
+    if (e0 < e1) {
+      // The thread whose range holds the first pair.
+      const std::size_t q = P.gather[e0] >> 1;
+      while (t + 1 < T && pair_bounds_[t + 1] <= q) ++t;
+    }
+    const std::size_t end = pair_bounds_[t + 1];
+    std::uint32_t e = e0;
+    while (e < e1 && (P.gather[e] >> 1) < end) ++e;
+    slot_owner_[s] = std::uint16_t(t);
+    slot_tail_[s] = e;
+  }
+  parts_threads_ = threads, parts_list_ = list_version_;
+}
+
+void System::prepare_forces() {
+  const std::size_t n = particles.size(), nslots = pairs_.order.size();
+  if (nslots != n)
+    throw Error("the neighbour list is out of date: " + std::to_string(n) + " particles, " +
+                std::to_string(nslots) + " in the list (call initialise() after adding particles)");
+  size_packed_storage();
+  // Each thread sums the pair forces of the slots it owns as it computes them; the other
+  // slots' terms are written per pair and added by the gather (the same sums, bit for bit,
+  // for any number of threads).
+  if (slot_sums_.size() != nslots + 2) slot_sums_.assign(nslots + 2, SlotSum{});
+  if (params.threads > 1) partition_for_threads(params.threads);
+  top_plane_touched_.value.store(false, std::memory_order_relaxed);
+}
+
+void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, double& max_ratio) {
   auto& p = particles;
-  const std::size_t n = p.size();
   const double dt = params.dt;
   const Integrator scheme = params.integrator;
   const int threads = params.threads;
@@ -571,153 +687,172 @@ void System::evaluate_forces(bool kick, bool pack) {
   auto& P = pairs_;
   const std::size_t npairs = P.size();
   const std::size_t nslots = P.order.size();
-  if (nslots != n)
-    throw Error("the neighbour list is out of date: " + std::to_string(n) + " particles, " +
-                std::to_string(nslots) + " in the list (call initialise() after adding particles)");
-  size_packed_storage();
-  double max_ratio = 0;
-  double max_pair_ratio = 0;
-  // One thread sums the pair forces as it computes them; several write per-pair forces and
-  // gather them per particle (the same sums, bit for bit).
-  SlotSum* sums = nullptr;
-  if (threads <= 1) {
-    if (slot_sums_.size() != nslots + 2) slot_sums_.assign(nslots + 2, SlotSum{});
-    sums = slot_sums_.data();
-  }
-
-  // Static partitions: each thread packs, computes and gathers roughly the same region of
-  // the bed (cell order), so its data stay in its own core's cache. No result depends on
-  // which thread computes what.
-#pragma omp parallel num_threads(threads) reduction(max : max_pair_ratio)
-  {
-    if (pack) {
-#pragma omp for schedule(static)
-      for (std::size_t s = 0; s < nslots; ++s) {
-        const std::uint32_t k = P.order[s];
-        packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
-        packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
-      }
-    }
-    {
-      // Pair forces: each thread a contiguous range of pairs (each pair is independent).
-      const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
-      const std::size_t q0 = npairs * t / T, q1 = npairs * (t + 1) / T;
-      const auto dummy = std::uint32_t(nslots);
-      if (scheme == Integrator::Improved)
-        pair_forces<true>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
-                          dt, q0, q1, max_pair_ratio, sums);
-      else
-        pair_forces<false>(P, packed_position_.data(), packed_motion_.data(), dummy, pair_laws_.data(),
-                           dt, q0, q1, max_pair_ratio, sums);
+  SlotSum* const sums = slot_sums_.data();
+  const std::uint16_t* const owner = threads > 1 ? slot_owner_.data() : nullptr;
+  const std::uint32_t* const tail = slot_tail_.data();
+  // Contiguous ranges: each thread packs, computes and gathers about the same region of the
+  // bed (cell order), so its data stay in its own core's cache. No result depends on which
+  // thread computes what.
+  const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+  // The planned ranges; should OpenMP give another number of threads, even ones, and
+  // every slot's terms then go through the gather.
+  const bool planned = T == std::size_t(threads);
+  const bool owned = planned && (T == 1 || owner);
+  const std::size_t q0 = planned && T > 1 ? pair_bounds_[t] : npairs * t / T;
+  const std::size_t q1 = planned && T > 1 ? pair_bounds_[t + 1] : npairs * (t + 1) / T;
+  const std::size_t s0 = planned && T > 1 ? slot_bounds_[t] : nslots * t / T;
+  const std::size_t s1 = planned && T > 1 ? slot_bounds_[t + 1] : nslots * (t + 1) / T;
+  const double t_start = T > 1 ? omp_get_wtime() : 0.0;
+  if (pack) {
+    for (std::size_t s = s0; s < s1; ++s) {
+      const std::uint32_t k = P.order[s];
+      packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
+      packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
     }
 #pragma omp barrier
+  }
+  const double t_pairs = T > 1 ? omp_get_wtime() : 0.0;
+  {
+    // Pair forces: each thread a contiguous range of pairs (each pair is independent).
+    const auto dummy = std::uint32_t(nslots);
+    SlotSum* const own_sums = owned ? sums : nullptr;
+    const auto* pos = packed_position_.data();
+    const auto* mot = packed_motion_.data();
+    const auto* laws = pair_laws_.data();
+    const auto me = std::uint16_t(t);
+    if (scheme == Integrator::Improved && owner)
+      pair_forces<true, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+    else if (scheme == Integrator::Improved)
+      pair_forces<true, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+    else if (owner)
+      pair_forces<false, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+    else
+      pair_forces<false, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+  }
+  const double t_gather = T > 1 ? omp_get_wtime() : 0.0;
+#pragma omp barrier
+  const double t_gather_start = T > 1 ? omp_get_wtime() : 0.0;
 
-    // Each particle adds its own pair slots in list order: deterministic for any
-    // number of threads. Then planes, gravity and the stabilising force.
-    const double g = params.gravity;
-    const double kgd = params.kappa * params.gamma_dot;
-    const double y_bottom = box.y_bottom;
-    const ContactLaw* laws = laws_.data();
-    // Particles in cell order (neighbours' pair slots lie close together); a particle's
-    // sum does not depend on the order in which particles are visited.
-#pragma omp for schedule(static) reduction(max : max_ratio)
-    for (std::size_t s = 0; s < n; ++s) {
-      const std::size_t k = P.order[s];
-      const Kind kind = p.kind_of(k);
-      double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
-      const double r = p.radius[k];
-      if (sums) {
-        SlotSum& S = sums[s];
-        fx = S.fx, fy = S.fy, fz = S.fz, tx = S.tx, ty = S.ty, tz = S.tz;
-        S = SlotSum{};  // ready for the next evaluation
+  // Each particle's sum of its pair terms, in list order: its owner's running sum, then
+  // the later threads' terms. Then planes, gravity and the stabilising force.
+  const double g = params.gravity;
+  const double kgd = params.kappa * params.gamma_dot;
+  const double y_bottom = box.y_bottom;
+  const ContactLaw* laws = laws_.data();
+  // Particles in cell order (neighbours' pair slots lie close together); a particle's
+  // sum does not depend on the order in which particles are visited.
+  for (std::size_t s = s0; s < s1; ++s) {
+    const std::size_t k = P.order[s];
+    const Kind kind = p.kind_of(k);
+    double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
+    const double r = p.radius[k];
+    std::uint32_t e0 = P.offset[k];
+    if (owned) {
+      SlotSum& S = sums[s];
+      fx = S.fx, fy = S.fy, fz = S.fz, tx = S.tx, ty = S.ty, tz = S.tz;
+      S = SlotSum{};  // ready for the next evaluation
+      e0 = owner ? tail[s] : P.offset[k + 1];
+    }
+    for (std::uint32_t e = e0; e < P.offset[k + 1]; ++e) {
+      const std::uint32_t code = P.gather[e];
+      // Pairs out of contact add zeros, which change no sum: left out, as the running
+      // sums leave them out.
+      if (!P.touching[code >> 1]) continue;
+      const PairForce& F = P.force[code >> 1];
+      // j gets the opposite force: adding -F is subtracting F, exactly; the sign from a
+      // table, since a branch on it would be mispredicted half the time.
+      const double sign = kPairSign[code & 1u];
+      fx = std::fma(sign, F.fx, fx), fy = std::fma(sign, F.fy, fy), fz = std::fma(sign, F.fz, fz);
+      tx = std::fma(-r, F.cx, tx), ty = std::fma(-r, F.cy, ty), tz = std::fma(-r, F.cz, tz);
+    }
+    if (is_integrated(kind)) {
+      const double m = p.mass[k];
+      // Bottom plane, normal +y.
+      const double ob = r - (p.y[k] - y_bottom);
+      if (ob > 0) {
+        ContactInput c;
+        c.normal = c.half_normal = {0, 1, 0};
+        c.overlap = ob;
+        c.velocity = {p.vx[k], p.vy[k], p.vz[k]};
+        c.spin = {r * p.wx[k], r * p.wy[k], r * p.wz[k]};
+        c.radius_star = r;
+        c.mass_star = m;
+        Vec3d xi{planes_.bottom_x[k], planes_.bottom_y[k], planes_.bottom_z[k]};
+        const auto out = hertz_mindlin(c, laws[int(kind) * kNumKinds + int(Kind::BottomWall)],
+                                       dt, scheme, xi);
+        planes_.bottom_x[k] = xi.x, planes_.bottom_y[k] = xi.y, planes_.bottom_z[k] = xi.z;
+        planes_.bottom_touching[k] = 1;
+        fx += out.force.x, fy += out.force.y, fz += out.force.z;
+        tx -= r * out.normal_x_tangential.x, ty -= r * out.normal_x_tangential.y,
+            tz -= r * out.normal_x_tangential.z;
+        max_ratio = std::max(max_ratio, ob / r);
+      } else if (planes_.bottom_touching[k]) {
+        planes_.bottom_touching[k] = 0;
+        planes_.bottom_x[k] = planes_.bottom_y[k] = planes_.bottom_z[k] = 0;
+      }
+      // Top plane, normal -y; it moves with the rigid body.
+      const double ot = r - (top.y - p.y[k]);
+      if (ot > 0) {
+        ContactInput c;
+        c.normal = c.half_normal = {0, -1, 0};
+        c.overlap = ot;
+        c.velocity = {p.vx[k] - top.vx, p.vy[k] - top.vy, p.vz[k] - top.vz};
+        c.spin = {r * p.wx[k], r * p.wy[k], r * p.wz[k]};
+        c.radius_star = r;
+        c.mass_star = top.mass > 0 ? effective_mass(m, top.mass) : m;
+        Vec3d xi{planes_.top_x[k], planes_.top_y[k], planes_.top_z[k]};
+        const auto out =
+            hertz_mindlin(c, laws[int(kind) * kNumKinds + int(Kind::TopWall)], dt, scheme, xi);
+        planes_.top_x[k] = xi.x, planes_.top_y[k] = xi.y, planes_.top_z[k] = xi.z;
+        planes_.top_touching[k] = 1;
+        top_plane_touched_.value.store(true, std::memory_order_relaxed);
+        fx += out.force.x, fy += out.force.y, fz += out.force.z;
+        tx -= r * out.normal_x_tangential.x, ty -= r * out.normal_x_tangential.y,
+            tz -= r * out.normal_x_tangential.z;
+        planes_.top_fx[k] = -out.force.x, planes_.top_fy[k] = -out.force.y,
+        planes_.top_fz[k] = -out.force.z;
+        max_ratio = std::max(max_ratio, ot / r);
       } else {
-        for (std::uint32_t e = P.offset[k]; e < P.offset[k + 1]; ++e) {
-          const std::uint32_t code = P.gather[e];
-          // Pairs out of contact add zeros, which change no sum: left out, as the sums of
-          // one thread leave them out.
-          if (!P.touching[code >> 1]) continue;
-          const PairForce& F = P.force[code >> 1];
-          // j gets the opposite force: adding -F is subtracting F, exactly; the sign from
-          // a table, since a branch on it would be mispredicted half the time.
-          const double sign = kPairSign[code & 1u];
-          fx = std::fma(sign, F.fx, fx), fy = std::fma(sign, F.fy, fy), fz = std::fma(sign, F.fz, fz);
-          tx = std::fma(-r, F.cx, tx), ty = std::fma(-r, F.cy, ty), tz = std::fma(-r, F.cz, tz);
+        if (planes_.top_touching[k]) {
+          planes_.top_touching[k] = 0;
+          planes_.top_x[k] = planes_.top_y[k] = planes_.top_z[k] = 0;
         }
+        planes_.top_fx[k] = planes_.top_fy[k] = planes_.top_fz[k] = 0;
       }
-      if (is_integrated(kind)) {
-        const double m = p.mass[k];
-        // Bottom plane, normal +y.
-        const double ob = r - (p.y[k] - y_bottom);
-        if (ob > 0) {
-          ContactInput c;
-          c.normal = c.half_normal = {0, 1, 0};
-          c.overlap = ob;
-          c.velocity = {p.vx[k], p.vy[k], p.vz[k]};
-          c.spin = {r * p.wx[k], r * p.wy[k], r * p.wz[k]};
-          c.radius_star = r;
-          c.mass_star = m;
-          Vec3d xi{planes_.bottom_x[k], planes_.bottom_y[k], planes_.bottom_z[k]};
-          const auto out = hertz_mindlin(c, laws[int(kind) * kNumKinds + int(Kind::BottomWall)],
-                                         dt, scheme, xi);
-          planes_.bottom_x[k] = xi.x, planes_.bottom_y[k] = xi.y, planes_.bottom_z[k] = xi.z;
-          planes_.bottom_touching[k] = 1;
-          fx += out.force.x, fy += out.force.y, fz += out.force.z;
-          tx -= r * out.normal_x_tangential.x, ty -= r * out.normal_x_tangential.y,
-              tz -= r * out.normal_x_tangential.z;
-          max_ratio = std::max(max_ratio, ob / r);
-        } else if (planes_.bottom_touching[k]) {
-          planes_.bottom_touching[k] = 0;
-          planes_.bottom_x[k] = planes_.bottom_y[k] = planes_.bottom_z[k] = 0;
-        }
-        // Top plane, normal -y; it moves with the rigid body.
-        const double ot = r - (top.y - p.y[k]);
-        if (ot > 0) {
-          ContactInput c;
-          c.normal = c.half_normal = {0, -1, 0};
-          c.overlap = ot;
-          c.velocity = {p.vx[k] - top.vx, p.vy[k] - top.vy, p.vz[k] - top.vz};
-          c.spin = {r * p.wx[k], r * p.wy[k], r * p.wz[k]};
-          c.radius_star = r;
-          c.mass_star = top.mass > 0 ? effective_mass(m, top.mass) : m;
-          Vec3d xi{planes_.top_x[k], planes_.top_y[k], planes_.top_z[k]};
-          const auto out =
-              hertz_mindlin(c, laws[int(kind) * kNumKinds + int(Kind::TopWall)], dt, scheme, xi);
-          planes_.top_x[k] = xi.x, planes_.top_y[k] = xi.y, planes_.top_z[k] = xi.z;
-          planes_.top_touching[k] = 1;
-          fx += out.force.x, fy += out.force.y, fz += out.force.z;
-          tx -= r * out.normal_x_tangential.x, ty -= r * out.normal_x_tangential.y,
-              tz -= r * out.normal_x_tangential.z;
-          planes_.top_fx[k] = -out.force.x, planes_.top_fy[k] = -out.force.y,
-          planes_.top_fz[k] = -out.force.z;
-          max_ratio = std::max(max_ratio, ot / r);
-        } else {
-          if (planes_.top_touching[k]) {
-            planes_.top_touching[k] = 0;
-            planes_.top_x[k] = planes_.top_y[k] = planes_.top_z[k] = 0;
-          }
-          planes_.top_fx[k] = planes_.top_fy[k] = planes_.top_fz[k] = 0;
-        }
-        fy -= m * g;
-        // SPEC section 2: F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x), bed only.
-        if (kind == Kind::Bed && kgd != 0)
-          fx += kgd * m * (params.gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
-      }
-      p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
-      p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;
-      if (kick && is_integrated(kind)) {
-        // The second half kick of the step, as in kick_drift().
-        const double im = half / p.mass[k];
-        const double ii = half / (0.4 * p.mass[k] * r * r);
-        p.vx[k] = p.vx[k] + fx * im, p.vy[k] = p.vy[k] + fy * im, p.vz[k] = p.vz[k] + fz * im;
-        p.wx[k] = p.wx[k] + tx * ii, p.wy[k] = p.wy[k] + ty * ii, p.wz[k] = p.wz[k] + tz * ii;
-      }
+      fy -= m * g;
+      // SPEC section 2: F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x), bed only.
+      if (kind == Kind::Bed && kgd != 0)
+        fx += kgd * m * (params.gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
+    }
+    p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
+    p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;
+    if (kick && is_integrated(kind)) {
+      // The second half kick of the step, as in kick_drift().
+      const double im = half / p.mass[k];
+      const double ii = half / (0.4 * p.mass[k] * r * r);
+      p.vx[k] = p.vx[k] + fx * im, p.vy[k] = p.vy[k] + fy * im, p.vz[k] = p.vz[k] + fz * im;
+      p.wx[k] = p.wx[k] + tx * ii, p.wy[k] = p.wy[k] + ty * ii, p.wz[k] = p.wz[k] + tz * ii;
     }
   }
+  if (planned && T > 1) {
+    ThreadTimes& times = thread_times_[t];
+    times.pairs += t_gather - t_pairs;
+    times.slots += (t_pairs - t_start) + (omp_get_wtime() - t_gather_start);
+  }
+}
 
+void System::finish_forces(double max_ratio) {
+  auto& p = particles;
+  const std::size_t n = p.size();
   // The rigid top wall: its particles' contact forces and the top plane's reactions,
-  // summed in index order.
+  // summed in index order. Without a particle on the top plane its reactions are +0,
+  // which change no sum here (one that starts at +0 and adds no -0 never is -0), so
+  // then only the wall's particles are visited.
   double bx = 0, by = 0, bz = 0;
-  for (std::size_t k = 0; k < n; ++k) {
+  const bool listed = build_x_.size() == n && !top_plane_touched_.value.load(std::memory_order_relaxed);
+  const std::size_t count = listed ? top_members_.size() : n;
+  for (std::size_t e = 0; e < count; ++e) {
+    const std::size_t k = listed ? top_members_[e] : e;
     if (p.kind_of(k) == Kind::TopWall) {
       bx += p.fx[k], by += p.fy[k], bz += p.fz[k];
     } else if (is_integrated(p.kind_of(k))) {
@@ -725,9 +860,16 @@ void System::evaluate_forces(bool kick, bool pack) {
     }
   }
   top.contact_fx = bx, top.contact_fy = by, top.contact_fz = bz;
-  max_ratio = std::max(max_ratio, max_pair_ratio);
   stats.last_max_overlap_ratio = max_ratio;
   stats.max_overlap_ratio = std::max(stats.max_overlap_ratio, max_ratio);
+}
+
+void System::evaluate_forces(bool kick, bool pack) {
+  prepare_forces();
+  double max_ratio = 0, max_pair_ratio = 0;
+#pragma omp parallel num_threads(params.threads) reduction(max : max_pair_ratio, max_ratio)
+  forces_in_region(kick, pack, max_pair_ratio, max_ratio);
+  finish_forces(std::max(max_ratio, max_pair_ratio));
 }
 
 namespace {
@@ -856,34 +998,58 @@ void System::step() {
   // kernel, in one pass in the list's cell order (so that each thread keeps to its own
   // part of the bed for the whole step).
   const bool list_current = build_x_.size() == n && pairs_.order.size() == n;
-  bool rebuild = !list_current;
+  bool rebuild = !list_current, forces_done = false;
+  const double inf = std::numeric_limits<double>::infinity();
   if (list_current) {
     size_packed_storage();
-    double worst = 0;
-    const double inf = std::numeric_limits<double>::infinity();
-    double lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
-    if (params.threads <= 1) {
-      worst = kick_and_pack(0, n, half, dt, lo, hi);
-    } else {
-      double lx = inf, ly = inf, lz = inf, hx = -inf, hy = -inf, hz = -inf;
-#pragma omp parallel num_threads(params.threads) reduction(max : worst, hx, hy, hz) reduction(min : lx, ly, lz)
-      {
-        const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
-        double l[3] = {inf, inf, inf}, h[3] = {-inf, -inf, -inf};
-        worst = kick_and_pack(n * t / T, n * (t + 1) / T, half, dt, l, h);
-        lx = l[0], ly = l[1], lz = l[2], hx = h[0], hy = h[1], hz = h[2];
-      }
-      lo[0] = lx, lo[1] = ly, lo[2] = lz, hi[0] = hx, hi[1] = hy, hi[2] = hz;
-    }
     const double allowance = affine_skin_allowance(affine_strain_, reach_max_, params.skin);
     const double a2 = allowance * allowance;
-    // A common translation u of all particles changes no separation, so the bound holds
-    // for d_i - u as well; with u the centre of the box that holds every d_i, |d_i - u| is
-    // at most half the box's diagonal.
-    double box2 = 0;
-    for (int c = 0; c < 3; ++c) box2 += 0.25 * (hi[c] - lo[c]) * (hi[c] - lo[c]);
-    const bool held = allowance > 0 && (worst <= a2 || (params.flow_skin && box2 <= a2));
-    rebuild = !held;
+    // Whether the list still holds every pair that can touch: the largest displacement
+    // since the build within the allowance, or, since a common translation u of all
+    // particles changes no separation and the bound holds for d_i - u as well, half the
+    // diagonal of the box that holds every d_i within it (u its centre).
+    auto holds = [&](double worst, const double lo[3], const double hi[3]) {
+      double box2 = 0;
+      for (int c = 0; c < 3; ++c) box2 += 0.25 * (hi[c] - lo[c]) * (hi[c] - lo[c]);
+      return allowance > 0 && (worst <= a2 || (params.flow_skin && box2 <= a2));
+    };
+    if (params.threads <= 1) {
+      double lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
+      const double worst = kick_and_pack(0, n, half, dt, lo, hi);
+      rebuild = !holds(worst, lo, hi);
+    } else {
+      // One parallel region for the step while the list holds: each thread's half kicks and
+      // drifts, then, once all are done and every thread has taken the same decision from
+      // their displacements, the forces.
+      prepare_forces();
+      kick_parts_.resize(std::size_t(params.threads));
+      double max_ratio = 0, max_pair_ratio = 0;
+      bool held = false;
+#pragma omp parallel num_threads(params.threads) reduction(max : max_pair_ratio, max_ratio)
+      {
+        const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+        const bool planned = T == std::size_t(params.threads);
+        const std::size_t s0 = planned ? slot_bounds_[t] : n * t / T;
+        const std::size_t s1 = planned ? slot_bounds_[t + 1] : n * (t + 1) / T;
+        KickPart& part = kick_parts_[t];
+        part = KickPart{0.0, {inf, inf, inf}, {-inf, -inf, -inf}};
+        const double t0 = omp_get_wtime();
+        part.worst = kick_and_pack(s0, s1, half, dt, part.lo, part.hi);
+        if (planned) thread_times_[t].slots += omp_get_wtime() - t0;
+#pragma omp barrier
+        double worst = 0, lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
+        for (std::size_t u = 0; u < T; ++u) {
+          const KickPart& q = kick_parts_[u];
+          worst = std::max(worst, q.worst);
+          for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], q.lo[c]), hi[c] = std::max(hi[c], q.hi[c]);
+        }
+        const bool ok = holds(worst, lo, hi);
+        if (ok) forces_in_region(true, false, max_pair_ratio, max_ratio);
+        if (t == 0) held = ok;
+      }
+      rebuild = !held;
+      if (held) finish_forces(std::max(max_ratio, max_pair_ratio)), forces_done = true;
+    }
   } else {
     // The list is out of date (particles were added): index order, no packing.
     std::vector<double> none(n, 0.0);
@@ -894,7 +1060,7 @@ void System::step() {
 
   // Forces, then the second half kick of the particles (inside the same pass) and of the
   // top wall, whose particles follow it.
-  evaluate_forces(true, rebuild);
+  if (!forces_done) evaluate_forces(true, rebuild);
   if (top.mass > 0) {
     const double g = params.gravity;
     if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;

@@ -2,6 +2,7 @@
 // The complete state of a simulation and its time stepping: particles, the two wall
 // planes, the rigid top wall body, contact histories, clock and random-number state.
 // Everything a checkpoint must hold lives here (lib/state/checkpoint.hpp writes it).
+#include <atomic>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -150,12 +151,23 @@ class System {
   // integrated particles (step()). Without `pack`, the packed copies of the particles are
   // taken as current (step() writes them in its first half).
   void evaluate_forces(bool kick, bool pack);
+  // Its three parts: the checks and the threads' ranges; the work of one thread, called by
+  // every thread of a parallel region (it synchronises them), which raises the largest
+  // overlap ratios of the pairs and of the planes; the top body's contact force and the
+  // statistics.
+  void prepare_forces();
+  void forces_in_region(bool kick, bool pack, double& max_pair_ratio, double& max_ratio);
+  void finish_forces(double max_ratio);
   // The first half of step() for the slots [s0, s1) of the pair list's order: half kick and
   // drift, the top wall's particles moved with it, the packed copies written; returns the
   // largest squared displacement since the neighbour build, relative to the shear field,
   // and widens [lo, hi] to hold every component of those displacements.
   double kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt, double lo[3], double hi[3]);
   void size_packed_storage();
+  // With several threads: each thread's range of pairs and of slots for the current list,
+  // balanced by the times the threads took since the last list, and the slots' owners and
+  // gather tails (below) for those ranges.
+  void partition_for_threads(int threads);
   void wrap_positions();
   void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
                   const std::vector<double>& zb);
@@ -189,6 +201,41 @@ class System {
     double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0, unused0 = 0, unused1 = 0;
   };
   std::vector<SlotSum> slot_sums_;
+  // With several threads (for the list of version `parts_list_` and `parts_threads_`
+  // threads): thread t computes the pairs [pair_bounds_[t], pair_bounds_[t + 1]) and steps
+  // and gathers the slots [slot_bounds_[t], slot_bounds_[t + 1]). The bounds, as fractions
+  // of the list, follow the threads' measured times (`thread_times_`, since the last list),
+  // so that no thread waits long for the others; no result depends on them. Per slot: the
+  // thread that owns its running sum (the one whose range holds its first pair) and the
+  // first of its gather entries beyond that range.
+  struct alignas(64) ThreadTimes {
+    double pairs = 0, slots = 0;  // seconds in the pair kernel; stepping and gathering
+  };
+  std::vector<ThreadTimes> thread_times_;
+  // Each thread's largest squared displacement since the build and the box of its
+  // displacements, in the first half of a step.
+  struct alignas(64) KickPart {
+    double worst = 0, lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  };
+  std::vector<KickPart> kick_parts_;
+  // The top wall's particles (index order) at the build, and whether the last force
+  // evaluation found a particle on the top plane.
+  std::vector<std::uint32_t> top_members_;
+  struct Flag {  // set by any thread; copied with the System
+    std::atomic<bool> value{false};
+    Flag() = default;
+    Flag(const Flag& o) : value(o.value.load(std::memory_order_relaxed)) {}
+    Flag& operator=(const Flag& o) {
+      value.store(o.value.load(std::memory_order_relaxed), std::memory_order_relaxed);
+      return *this;
+    }
+  } top_plane_touched_;
+  std::vector<double> pair_fractions_, slot_fractions_;
+  std::vector<std::size_t> pair_bounds_, slot_bounds_;
+  std::vector<std::uint16_t> slot_owner_;
+  std::vector<std::uint32_t> slot_tail_;
+  std::uint64_t list_version_ = 0, parts_list_ = 0;
+  int parts_threads_ = 0;
   std::vector<PackedMotion> packed_motion_;
   PairTable pairs_;
   PlaneContacts planes_;
@@ -202,5 +249,10 @@ class System {
   std::vector<std::uint32_t> old_head_, old_fill_, old_index_;
   NeighbourWorkspace search_;
 };
+
+// Moves the bounds f (fractions of a list, 0 = f[0] <= ... <= f[T] = 1, one range per
+// thread) so that each thread gets the same share of the time, taking each thread's
+// measured time as spread evenly over its range; even bounds where a time is missing.
+void balance_ranges(std::vector<double>& f, const std::vector<double>& time);
 
 }  // namespace percola

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <tuple>
 #include <vector>
 
 #include "core/error.hpp"
@@ -88,6 +89,13 @@ System read_liggghts_dump(const std::string& path, const std::map<int, Kind>& ty
   double top_mass = 0, bed_diameter_sum = 0;
   std::size_t n_bed = 0;
   std::vector<double> v(columns.size());
+  struct Atom {
+    std::uint64_t id;
+    Kind kind;
+    double r, m, x, y, z, vx, vy, vz, wx, wy, wz;
+  };
+  std::vector<Atom> atoms;
+  atoms.reserve(count);
   for (std::size_t a = 0; a < count; ++a) {
     if (!std::getline(in, line)) throw Error(path + ": truncated, " + std::to_string(a) + " of " + std::to_string(count) + " atoms");
     std::istringstream ls(line);
@@ -102,9 +110,8 @@ System read_liggghts_dump(const std::string& path, const std::map<int, Kind>& ty
     const double r = v[col[2]], m = v[col[3]];
     if (!(r > 0 && m > 0)) throw Error(path + ": non-positive radius or mass in '" + line + "'");
     const double x = v[col[4]] - bounds[0][0], y = v[col[5]], z = v[col[6]] - bounds[2][0];
-    const std::size_t k = s.particles.add(std::uint64_t(v[col[0]]), kind, r, m, x, y, z, v[col[7]],
-                                          v[col[8]], v[col[9]]);
-    s.particles.wx[k] = v[col[10]], s.particles.wy[k] = v[col[11]], s.particles.wz[k] = v[col[12]];
+    atoms.push_back({std::uint64_t(v[col[0]]), kind, r, m, x, y, z, v[col[7]], v[col[8]], v[col[9]],
+                     v[col[10]], v[col[11]], v[col[12]]});
     if (kind == Kind::BottomWall) y_bottom = std::min(y_bottom, y - r);
     if (kind == Kind::TopWall) {
       y_top = std::max(y_top, y + r);
@@ -114,6 +121,21 @@ System read_liggghts_dump(const std::string& path, const std::map<int, Kind>& ty
   }
   if (n_bed == 0) throw Error(path + ": no bed particles");
   s.box.d = bed_diameter_sum / double(n_bed);
+  // The particles in spatial order, as LIGGGHTS sorts its atoms: by cells of one diameter,
+  // layer by layer from the bottom, rows along x (then by id). A dump lists them in
+  // insertion order, which is random in space; in this order the particles that one
+  // thread steps (a range of layers) lie together in memory instead of sharing every cache
+  // line with the other threads'.
+  const double d = s.box.d;
+  auto key = [&](const Atom& a) {
+    return std::tuple{std::int64_t(std::floor(a.y / d)),
+                      std::int64_t(std::floor(a.z / d)), std::int64_t(std::floor(a.x / d)), a.id};
+  };
+  std::sort(atoms.begin(), atoms.end(), [&](const Atom& a, const Atom& b) { return key(a) < key(b); });
+  for (const Atom& a : atoms) {
+    const std::size_t k = s.particles.add(a.id, a.kind, a.r, a.m, a.x, a.y, a.z, a.vx, a.vy, a.vz);
+    s.particles.wx[k] = a.wx, s.particles.wy[k] = a.wy, s.particles.wz[k] = a.wz;
+  }
   s.box.y_bottom = std::isfinite(y_bottom) ? y_bottom : bounds[1][0];
   s.top.y = std::isfinite(y_top) ? y_top : bounds[1][1];
   s.top.mass = top_mass;

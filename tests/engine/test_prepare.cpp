@@ -11,6 +11,7 @@
 
 #include "core/particles.hpp"
 #include "io/hdf5_file.hpp"
+#include "util.hpp"
 
 namespace percola {
 namespace {
@@ -106,9 +107,9 @@ TEST(Prepare, KilledRunResumesToTheSameBed) {
   ASSERT_EQ(run(kSmallBox + " --seed 2 --out " + whole), 0);
   // Kill it part-way (SIGKILL, no chance to clean up), then resume from its checkpoint.
   const std::string args = kSmallBox + " --seed 2 --checkpoint-every 0.02 --out " + split;
-  std::system(("timeout -s KILL 0.6 " + kPrepare + " " + args + " > /dev/null 2>&1").c_str());
-  EXPECT_FALSE(fs::exists(split)) << "a killed run must leave no output";
-  const bool had_checkpoint = fs::exists(split + ".ckpt.h5");
+  percola::test::kill_at_first_checkpoint(kPrepare + " " + args, split + ".ckpt.h5");
+  EXPECT_FALSE(fs::exists(split)) << "the run finished before it was killed";
+  EXPECT_TRUE(fs::exists(split + ".ckpt.h5")) << "the killed run left no checkpoint";
   ASSERT_EQ(run(args + " --resume"), 0);
   EXPECT_FALSE(fs::exists(split + ".ckpt.h5")) << "the checkpoint is removed once the output is complete";
   const auto a = h5::File::open(whole), b = h5::File::open(split);
@@ -116,7 +117,6 @@ TEST(Prepare, KilledRunResumesToTheSameBed) {
   EXPECT_EQ(a.read_doubles("/particles/angular_velocity"), b.read_doubles("/particles/angular_velocity"));
   EXPECT_EQ(a.read_uint64("/contacts/id_i"), b.read_uint64("/contacts/id_i"));
   EXPECT_EQ(a.read_doubles("/contacts/tangential_history"), b.read_doubles("/contacts/tangential_history"));
-  std::printf("resume: the killed run %s a checkpoint\n", had_checkpoint ? "had left" : "had not yet written");
   fs::remove(whole);
   fs::remove(split);
 }

@@ -88,6 +88,38 @@ TEST(Restart, OneAndTwoThreadsAreBitIdentical) {
   expect_identical(one, two);
 }
 
+// Three threads on this bed: the ranges of pairs and slots move with the threads' measured
+// times at every rebuild (and the slots' owners with them), and nothing may follow.
+TEST(Restart, ThreeThreadsWithMovingRangesAreBitIdenticalToOne) {
+  System one = small_sheared_bed(1);
+  System three = one;
+  three.params.threads = 3;
+  one.run(600);
+  three.run(600);
+  EXPECT_GT(three.stats.neighbour_builds, 5u);
+  expect_identical(one, three);
+}
+
+TEST(Restart, ThreadRangesFollowTheMeasuredTimes) {
+  // Thread 0 took 3 s over [0, 0.5) and thread 1 1 s over [0.5, 1): half of the 4 s is
+  // two thirds of thread 0's range.
+  std::vector<double> f{0.0, 0.5, 1.0};
+  balance_ranges(f, {3.0, 1.0});
+  ASSERT_EQ(f.size(), 3u);
+  EXPECT_DOUBLE_EQ(f[1], 1.0 / 3.0);
+  // Equal times keep the bounds; three threads, the middle one slow.
+  balance_ranges(f, {1.0, 1.0});
+  EXPECT_DOUBLE_EQ(f[1], 1.0 / 3.0);
+  std::vector<double> g{0.0, 0.25, 0.75, 1.0};
+  balance_ranges(g, {1.0, 4.0, 1.0});  // 6 s: 2 s each
+  EXPECT_DOUBLE_EQ(g[1], 0.25 + 0.5 * 0.25);
+  EXPECT_DOUBLE_EQ(g[2], 0.25 + 0.5 * 0.75);
+  // No times yet (or a thread with none): even bounds.
+  std::vector<double> h;
+  balance_ranges(h, {0.0, 0.0});
+  EXPECT_EQ(h, (std::vector<double>{0.0, 0.5, 1.0}));
+}
+
 TEST(Restart, BadFilesAreClearErrors) {
   EXPECT_THROW(read_checkpoint("/nonexistent/file.h5"), Error);
   const std::string junk = (std::filesystem::temp_directory_path() / "percola_junk.h5").string();

@@ -21,6 +21,17 @@ inline int run_command(const std::string& command) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// Runs a stage's command line (its output discarded) and kills it (SIGKILL: no chance to
+// clean up) as soon as the checkpoint file `checkpoint` exists, which a stage writes whole
+// and then renames; or after `max_seconds`, or not at all if it ends first. A kill at a
+// fixed time would find a faster build already done.
+inline void kill_at_first_checkpoint(const std::string& command, const std::string& checkpoint,
+                                     int max_seconds = 60) {
+  run_command("(" + command + ") > /dev/null 2>&1 & p=$!; i=0; while [ ! -e '" + checkpoint +
+              "' ] && [ $i -lt " + std::to_string(100 * max_seconds) +
+              " ] && kill -0 $p 2>/dev/null; do sleep 0.01; i=$((i+1)); done; kill -KILL $p 2>/dev/null; wait $p");
+}
+
 // A whole text file ("" if it cannot be read).
 inline std::string slurp(const std::string& path) {
   std::string text;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "io/hdf5_file.hpp"
+#include "../engine/util.hpp"
 
 namespace {
 
@@ -99,9 +100,10 @@ TEST_F(Equilibrate, KilledRunResumesToTheSameState) {
   const auto whole = tmp("whole.h5"), split = tmp("split.h5");
   ASSERT_EQ(run(equilibrate(whole)), 0);
   const std::string args = equilibrate(split, "--checkpoint-every 0.05");
-  std::system(("timeout -s KILL 2 " + args + " > /dev/null 2>&1").c_str());
-  EXPECT_FALSE(fs::exists(split));
-  std::printf("resume: the killed run %s a checkpoint\n", fs::exists(split + ".ckpt.h5") ? "had left" : "had not yet written");
+  const std::string ckpt = split + ".ckpt.h5";
+  percola::test::kill_at_first_checkpoint(args, ckpt);
+  EXPECT_FALSE(fs::exists(split)) << "the run finished before it was killed";
+  EXPECT_TRUE(fs::exists(ckpt)) << "the killed run left no checkpoint";
   ASSERT_EQ(run(args + " --resume"), 0);
   const auto a = percola::h5::File::open(whole), b = percola::h5::File::open(split);
   EXPECT_EQ(a.attr_double("/summary", "P0"), b.attr_double("/summary", "P0"));
