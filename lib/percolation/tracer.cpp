@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "core/error.hpp"
+#include "neighbour/simd.hpp"
 
 namespace percola::percolation {
 
@@ -160,20 +162,53 @@ double TracerFines::bed_path_bound(const System& s, const BedStepStart& start) c
   BoundCache& c = bound_cache_;
   const bool cached = c.valid && c.step == start.step && c.builds == stats_.list_builds && c.particles == p.size();
   double end2 = 0, start2 = cached ? c.drift2 : 0, v0max2 = cached ? c.v2 : 0, v1max2 = 0;
-  for (std::size_t b = 0; b < p.size(); ++b) {
-    if (p.kind_of(b) == Kind::Fine || p.kind_of(b) == Kind::BottomWall) continue;
+  // A particle's squared distance from its reference and squared speed, for the maxima; the
+  // fines themselves and the frozen bottom wall are left out.
+  auto scalar = [&](std::size_t b) {
+    if (p.kind_of(b) == Kind::Fine || p.kind_of(b) == Kind::BottomWall) return;
     const double ex = (p.x[b] - bed_ref_x_[b]) + Lx * double(p.image_x[b] - bed_ref_image_x_[b]);
     const double ey = p.y[b] - bed_ref_y_[b];
     const double ez = (p.z[b] - bed_ref_z_[b]) + Lz * double(p.image_z[b] - bed_ref_image_z_[b]);
     end2 = std::max(end2, norm2(ex, ey, ez));
     v1max2 = std::max(v1max2, norm2(p.vx[b], p.vy[b], p.vz[b]));
-    if (cached) continue;
+    if (cached) return;
     const double sx = (start.x[b] - bed_ref_x_[b]) + Lx * double(start.image_x[b] - bed_ref_image_x_[b]);
     const double sy = start.y[b] - bed_ref_y_[b];
     const double sz = (start.z[b] - bed_ref_z_[b]) + Lz * double(start.image_z[b] - bed_ref_image_z_[b]);
     start2 = std::max(start2, norm2(sx, sy, sz));
     v0max2 = std::max(v0max2, norm2(start.vx[b], start.vy[b], start.vz[b]));
+  };
+  std::size_t b = 0;
+  if (cached) {
+    // The step's end only (the common case), kVec particles at a time: the same operations
+    // as scalar(), whose maxima do not depend on the order.
+    using namespace simd;
+    typedef std::int32_t vint __attribute__((vector_size(kVec * sizeof(std::int32_t))));
+    auto ints = [](const std::int32_t* a) {
+      vint v;
+      std::memcpy(&v, a, sizeof v);
+      return v;
+    };
+    const vdouble vLx = vsplat(Lx), vLz = vsplat(Lz), zero = vsplat(0.0);
+    const vint fine = vint{} + std::int32_t(Kind::Fine), bottom = vint{} + std::int32_t(Kind::BottomWall);
+    vdouble e2max = zero, v2max = zero;
+    for (; b + kVec <= p.size(); b += kVec) {
+      const vint kind = ints(p.kind.data() + b);
+      const vmask counted = __builtin_convertvector((kind != fine) & (kind != bottom), vmask);
+      const vdouble ix = __builtin_convertvector(ints(p.image_x.data() + b) - ints(bed_ref_image_x_.data() + b), vdouble);
+      const vdouble iz = __builtin_convertvector(ints(p.image_z.data() + b) - ints(bed_ref_image_z_.data() + b), vdouble);
+      const vdouble ex = (vload(p.x.data() + b) - vload(bed_ref_x_.data() + b)) + vLx * ix;
+      const vdouble ey = vload(p.y.data() + b) - vload(bed_ref_y_.data() + b);
+      const vdouble ez = (vload(p.z.data() + b) - vload(bed_ref_z_.data() + b)) + vLz * iz;
+      const vdouble vx = vload(p.vx.data() + b), vy = vload(p.vy.data() + b), vz = vload(p.vz.data() + b);
+      const vdouble e2 = vselect(counted, ex * ex + ey * ey + ez * ez, zero);
+      const vdouble v2 = vselect(counted, vx * vx + vy * vy + vz * vz, zero);
+      e2max = vselect(e2 > e2max, e2, e2max);
+      v2max = vselect(v2 > v2max, v2, v2max);
+    }
+    for (int l = 0; l < kVec; ++l) end2 = std::max(end2, e2max[l]), v1max2 = std::max(v1max2, v2max[l]);
   }
+  for (; b < p.size(); ++b) scalar(b);
   c = {true, s.step_count, stats_.list_builds, p.size(), end2, v1max2};
   const double drift2 = std::max(end2, start2);
   return std::sqrt(drift2) + 4.0 / 27.0 * s.params.dt * (std::sqrt(v0max2) + std::sqrt(v1max2));
@@ -188,8 +223,10 @@ void TracerFines::build_lists(const System& s) {
   if (size() == 0) return;
 
   // A cell grid of the bed and wall particles, cells at least one interaction range wide.
+  // (Its buffers are kept between builds.)
   double rmax = 0, rfine = 0, ymin = std::numeric_limits<double>::infinity(), ymax = -ymin;
-  std::vector<std::uint32_t> members;
+  auto& members = grid_.members;
+  members.clear();
   for (std::size_t b = 0; b < p.size(); ++b) {
     if (p.kind_of(b) == Kind::Fine) continue;
     members.push_back(std::uint32_t(b));
@@ -212,20 +249,22 @@ void TracerFines::build_lists(const System& s) {
   };
   auto cell_y = [&](double py) { return std::clamp(int((py - ymin) / cell), 0, ncy - 1); };
   const int ncells = ncx * ncy * ncz;
-  std::vector<std::uint32_t> start(ncells + 1, 0), sorted(members.size());
-  std::vector<int> cell_of(members.size());
+  auto &start = grid_.start, &sorted = grid_.sorted, &fill = grid_.fill;
+  auto& cell_of = grid_.cell_of;
+  start.assign(ncells + 1, 0);
+  sorted.resize(members.size());
+  cell_of.resize(members.size());
   for (std::size_t m = 0; m < members.size(); ++m) {
     const auto b = members[m];
     cell_of[m] = (cell_y(p.y[b]) * ncz + cell_z(p.z[b])) * ncx + cell_x(p.x[b]);
     ++start[cell_of[m] + 1];
   }
   for (int c = 0; c < ncells; ++c) start[c + 1] += start[c];
-  {
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (std::size_t m = 0; m < members.size(); ++m) sorted[fill[cell_of[m]]++] = members[m];
-  }
+  fill.assign(start.begin(), start.end() - 1);
+  for (std::size_t m = 0; m < members.size(); ++m) sorted[fill[cell_of[m]]++] = members[m];
 
-  std::vector<int> cells;
+  auto& cells = grid_.cells;
+  auto& list = grid_.list;
   for (std::size_t k = 0; k < size(); ++k) {
     wrap(x[k], image_x[k], Lx);
     wrap(z[k], image_z[k], Lz);
@@ -247,7 +286,7 @@ void TracerFines::build_lists(const System& s) {
     }
     std::sort(cells.begin(), cells.end());
     cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
-    std::vector<FineNeighbour> list;
+    list.clear();
     for (int c : cells)
       for (std::uint32_t m = start[c]; m < start[c + 1]; ++m) {
         const std::uint32_t b = sorted[m];
@@ -267,7 +306,7 @@ void TracerFines::build_lists(const System& s) {
     std::sort(list.begin(), list.end(),
               [](const FineNeighbour& a, const FineNeighbour& b) { return a.bed < b.bed; });
     carry_histories(neighbours[k], list);
-    neighbours[k] = std::move(list);
+    neighbours[k].swap(list);  // the old list's storage serves the next fine
   }
 }
 

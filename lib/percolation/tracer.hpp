@@ -122,6 +122,12 @@ class TracerFines {
   std::vector<double> bed_ref_x_, bed_ref_y_, bed_ref_z_;
   std::vector<std::int32_t> bed_ref_image_x_, bed_ref_image_z_;
   bool rebuild_pending_ = true;
+  // build_lists()'s cell grid of the bed and its scratch, kept between builds.
+  struct Grid {
+    std::vector<std::uint32_t> members, start, sorted, fill;
+    std::vector<int> cell_of, cells;
+    std::vector<FineNeighbour> list;
+  } grid_;
   TracerStatistics stats_;
   // bed_path_bound()'s maxima at the end of the last bed step it saw (the System's step
   // count then, and the list build they are measured from): the next step's start values,
