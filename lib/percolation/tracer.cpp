@@ -1,5 +1,7 @@
 #include "percolation/tracer.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -21,10 +23,20 @@ const char* interpolation_name(BedInterpolation i) {
 
 void BedStepStart::capture(const System& s) {
   const auto& p = s.particles;
-  x = p.x, y = p.y, z = p.z;
-  vx = p.vx, vy = p.vy, vz = p.vz;
-  wx = p.wx, wy = p.wy, wz = p.wz;
-  image_x = p.image_x, image_z = p.image_z;
+  const std::size_t n = p.size();
+  std::vector<double>* const to[9] = {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz};
+  const std::vector<double>* const from[9] = {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz};
+  for (auto* v : to) v->resize(n);
+  image_x.resize(n), image_z.resize(n);
+  // Each thread copies a range (with several, each mostly of the particles it steps).
+#pragma omp parallel num_threads(s.params.threads) if (s.params.threads > 1)
+  {
+    const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+    const std::size_t k0 = n * t / T, k1 = n * (t + 1) / T;
+    for (int a = 0; a < 9; ++a) std::copy(from[a]->begin() + k0, from[a]->begin() + k1, to[a]->begin() + k0);
+    std::copy(p.image_x.begin() + k0, p.image_x.begin() + k1, image_x.begin() + k0);
+    std::copy(p.image_z.begin() + k0, p.image_z.begin() + k1, image_z.begin() + k0);
+  }
   top_y = s.top.y;
   top_vx = s.top.vx, top_vy = s.top.vy, top_vz = s.top.vz;
   top_x_offset = s.top.x_offset, top_z_offset = s.top.z_offset;
@@ -162,53 +174,60 @@ double TracerFines::bed_path_bound(const System& s, const BedStepStart& start) c
   BoundCache& c = bound_cache_;
   const bool cached = c.valid && c.step == start.step && c.builds == stats_.list_builds && c.particles == p.size();
   double end2 = 0, start2 = cached ? c.drift2 : 0, v0max2 = cached ? c.v2 : 0, v1max2 = 0;
-  // A particle's squared distance from its reference and squared speed, for the maxima; the
-  // fines themselves and the frozen bottom wall are left out.
-  auto scalar = [&](std::size_t b) {
-    if (p.kind_of(b) == Kind::Fine || p.kind_of(b) == Kind::BottomWall) return;
-    const double ex = (p.x[b] - bed_ref_x_[b]) + Lx * double(p.image_x[b] - bed_ref_image_x_[b]);
-    const double ey = p.y[b] - bed_ref_y_[b];
-    const double ez = (p.z[b] - bed_ref_z_[b]) + Lz * double(p.image_z[b] - bed_ref_image_z_[b]);
-    end2 = std::max(end2, norm2(ex, ey, ez));
-    v1max2 = std::max(v1max2, norm2(p.vx[b], p.vy[b], p.vz[b]));
-    if (cached) return;
-    const double sx = (start.x[b] - bed_ref_x_[b]) + Lx * double(start.image_x[b] - bed_ref_image_x_[b]);
-    const double sy = start.y[b] - bed_ref_y_[b];
-    const double sz = (start.z[b] - bed_ref_z_[b]) + Lz * double(start.image_z[b] - bed_ref_image_z_[b]);
-    start2 = std::max(start2, norm2(sx, sy, sz));
-    v0max2 = std::max(v0max2, norm2(start.vx[b], start.vy[b], start.vz[b]));
-  };
-  std::size_t b = 0;
-  if (cached) {
-    // The step's end only (the common case), kVec particles at a time: the same operations
-    // as scalar(), whose maxima do not depend on the order.
-    using namespace simd;
-    typedef std::int32_t vint __attribute__((vector_size(kVec * sizeof(std::int32_t))));
-    auto ints = [](const std::int32_t* a) {
-      vint v;
-      std::memcpy(&v, a, sizeof v);
-      return v;
+  // Each thread a range of particles (the maxima do not depend on how they are split).
+#pragma omp parallel num_threads(s.params.threads) reduction(max : end2, start2, v0max2, v1max2) \
+    if (s.params.threads > 1)
+  {
+    const std::size_t T = std::size_t(omp_get_num_threads()), t = std::size_t(omp_get_thread_num());
+    const std::size_t b0 = p.size() * t / T, b1 = p.size() * (t + 1) / T;
+    // A particle's squared distance from its reference and squared speed, for the maxima; the
+    // fines themselves and the frozen bottom wall are left out.
+    auto scalar = [&](std::size_t b) {
+      if (p.kind_of(b) == Kind::Fine || p.kind_of(b) == Kind::BottomWall) return;
+      const double ex = (p.x[b] - bed_ref_x_[b]) + Lx * double(p.image_x[b] - bed_ref_image_x_[b]);
+      const double ey = p.y[b] - bed_ref_y_[b];
+      const double ez = (p.z[b] - bed_ref_z_[b]) + Lz * double(p.image_z[b] - bed_ref_image_z_[b]);
+      end2 = std::max(end2, norm2(ex, ey, ez));
+      v1max2 = std::max(v1max2, norm2(p.vx[b], p.vy[b], p.vz[b]));
+      if (cached) return;
+      const double sx = (start.x[b] - bed_ref_x_[b]) + Lx * double(start.image_x[b] - bed_ref_image_x_[b]);
+      const double sy = start.y[b] - bed_ref_y_[b];
+      const double sz = (start.z[b] - bed_ref_z_[b]) + Lz * double(start.image_z[b] - bed_ref_image_z_[b]);
+      start2 = std::max(start2, norm2(sx, sy, sz));
+      v0max2 = std::max(v0max2, norm2(start.vx[b], start.vy[b], start.vz[b]));
     };
-    const vdouble vLx = vsplat(Lx), vLz = vsplat(Lz), zero = vsplat(0.0);
-    const vint fine = vint{} + std::int32_t(Kind::Fine), bottom = vint{} + std::int32_t(Kind::BottomWall);
-    vdouble e2max = zero, v2max = zero;
-    for (; b + kVec <= p.size(); b += kVec) {
-      const vint kind = ints(p.kind.data() + b);
-      const vmask counted = __builtin_convertvector((kind != fine) & (kind != bottom), vmask);
-      const vdouble ix = __builtin_convertvector(ints(p.image_x.data() + b) - ints(bed_ref_image_x_.data() + b), vdouble);
-      const vdouble iz = __builtin_convertvector(ints(p.image_z.data() + b) - ints(bed_ref_image_z_.data() + b), vdouble);
-      const vdouble ex = (vload(p.x.data() + b) - vload(bed_ref_x_.data() + b)) + vLx * ix;
-      const vdouble ey = vload(p.y.data() + b) - vload(bed_ref_y_.data() + b);
-      const vdouble ez = (vload(p.z.data() + b) - vload(bed_ref_z_.data() + b)) + vLz * iz;
-      const vdouble vx = vload(p.vx.data() + b), vy = vload(p.vy.data() + b), vz = vload(p.vz.data() + b);
-      const vdouble e2 = vselect(counted, ex * ex + ey * ey + ez * ez, zero);
-      const vdouble v2 = vselect(counted, vx * vx + vy * vy + vz * vz, zero);
-      e2max = vselect(e2 > e2max, e2, e2max);
-      v2max = vselect(v2 > v2max, v2, v2max);
+    std::size_t b = b0;
+    if (cached) {
+      // The step's end only (the common case), kVec particles at a time: the same operations
+      // as scalar(), whose maxima do not depend on the order.
+      using namespace simd;
+      typedef std::int32_t vint __attribute__((vector_size(kVec * sizeof(std::int32_t))));
+      auto ints = [](const std::int32_t* a) {
+        vint v;
+        std::memcpy(&v, a, sizeof v);
+        return v;
+      };
+      const vdouble vLx = vsplat(Lx), vLz = vsplat(Lz), zero = vsplat(0.0);
+      const vint fine = vint{} + std::int32_t(Kind::Fine), bottom = vint{} + std::int32_t(Kind::BottomWall);
+      vdouble e2max = zero, v2max = zero;
+      for (; b + kVec <= b1; b += kVec) {
+        const vint kind = ints(p.kind.data() + b);
+        const vmask counted = __builtin_convertvector((kind != fine) & (kind != bottom), vmask);
+        const vdouble ix = __builtin_convertvector(ints(p.image_x.data() + b) - ints(bed_ref_image_x_.data() + b), vdouble);
+        const vdouble iz = __builtin_convertvector(ints(p.image_z.data() + b) - ints(bed_ref_image_z_.data() + b), vdouble);
+        const vdouble ex = (vload(p.x.data() + b) - vload(bed_ref_x_.data() + b)) + vLx * ix;
+        const vdouble ey = vload(p.y.data() + b) - vload(bed_ref_y_.data() + b);
+        const vdouble ez = (vload(p.z.data() + b) - vload(bed_ref_z_.data() + b)) + vLz * iz;
+        const vdouble vx = vload(p.vx.data() + b), vy = vload(p.vy.data() + b), vz = vload(p.vz.data() + b);
+        const vdouble e2 = vselect(counted, ex * ex + ey * ey + ez * ez, zero);
+        const vdouble v2 = vselect(counted, vx * vx + vy * vy + vz * vz, zero);
+        e2max = vselect(e2 > e2max, e2, e2max);
+        v2max = vselect(v2 > v2max, v2, v2max);
+      }
+      for (int l = 0; l < kVec; ++l) end2 = std::max(end2, e2max[l]), v1max2 = std::max(v1max2, v2max[l]);
     }
-    for (int l = 0; l < kVec; ++l) end2 = std::max(end2, e2max[l]), v1max2 = std::max(v1max2, v2max[l]);
+    for (; b < b1; ++b) scalar(b);
   }
-  for (; b < p.size(); ++b) scalar(b);
   c = {true, s.step_count, stats_.list_builds, p.size(), end2, v1max2};
   const double drift2 = std::max(end2, start2);
   return std::sqrt(drift2) + 4.0 / 27.0 * s.params.dt * (std::sqrt(v0max2) + std::sqrt(v1max2));
