@@ -634,23 +634,33 @@ def section3(bin_dir, dump, work, reuse):
     d = bed["d"]
     gamma_dot = GD_STAR * math.sqrt(G / d)
     runs = {}
-    for coupling in ("tracer", "two-way"):
-        # The tracer run is short: TRACER_REPS identical runs (the same seed, bit-identical results), the median
-        # wall time reported, as this shared machine's speed drifts by tens of percent within minutes.
-        reps = TRACER_REPS if coupling == "tracer" else 1
+
+    def percola_runs(coupling, reps, first):
         done = []
-        for rep in range(reps):
+        for rep in range(first, first + reps):
             log(f"section 3: percola-shear {coupling}, R = {R3}, {FINES3} active fines, {PASSES3} passes, 1 thread"
-                + (f" (run {rep + 1}/{reps})" if reps > 1 else ""))
+                + (f" (run {rep + 1}/{TRACER_REPS})" if coupling == "tracer" else ""))
             done.append(shear_run(bin_dir, bed_path, w3, f"shear_{coupling}", R3, coupling, gamma_dot,
                                   bed["P0"], PASSES3, FINES3, MAX_TIME3, bed["dt_fraction"]))
-        done.sort(key=lambda j: j["process_seconds"])
+        return done
+
+    def median_run(done):
+        done = sorted(done, key=lambda j: j["process_seconds"])
         chosen = dict(done[len(done) // 2])
         chosen["repeat_process_seconds"] = [j["process_seconds"] for j in done]
         chosen["repeat_cpu_seconds"] = [j["cpu_seconds"] for j in done]
-        runs[f"percola_{coupling}"] = chosen
+        return chosen
+
+    # The tracer run is short: TRACER_REPS identical runs (the same seed, bit-identical results), the median
+    # wall time reported, as this shared machine's speed drifts by tens of percent within minutes; half of them
+    # before the two-way and LIGGGHTS runs and half after, so that they span the same stretch of time.
+    before = (TRACER_REPS + 1) // 2
+    tracer = percola_runs("tracer", before, 0)
+    runs["percola_two-way"] = median_run(percola_runs("two-way", 1, 0))
     dt_fine = runs["percola_two-way"]["dt_fine"]
     runs["LIGGGHTS"] = liggghts_percolation(bed, w3, R3, gamma_dot, FINES3, PASSES3, MAX_TIME3, dt_fine, reuse)
+    tracer += percola_runs("tracer", TRACER_REPS - before, before)
+    runs["percola_tracer"] = median_run(tracer)
     L = runs["LIGGGHTS"]
     for k in ("percola_tracer", "percola_two-way"):
         P = runs[k]
@@ -1026,7 +1036,8 @@ def markdown_percolation(res):
     L.append("")
     if "repeat_process_seconds" in T:
         L.append(f"The tracer row is the median of {len(T['repeat_process_seconds'])} identical runs (same seed, "
-                 f"bit-identical results): wall " + ", ".join(f"{x:.1f}" for x in T["repeat_process_seconds"]) +
+                 f"bit-identical results; {(len(T['repeat_process_seconds']) + 1) // 2} before the two-way and LIGGGHTS "
+                 f"runs, the rest after them): wall " + ", ".join(f"{x:.1f}" for x in T["repeat_process_seconds"]) +
                  " s, CPU " + ", ".join(f"{x:.1f}" for x in T["repeat_cpu_seconds"]) + " s; against LIGGGHTS's "
                  f"{G_['process_seconds']:.1f} s these are " +
                  ", ".join(f"{G_['process_seconds'] / x:.1f}x" for x in T["repeat_process_seconds"]) + ".\n")
