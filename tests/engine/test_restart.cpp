@@ -79,25 +79,24 @@ TEST(Restart, CheckpointContinuesBitForBit) {
   EXPECT_GT(whole.stats.neighbour_builds, 5u);
 }
 
-TEST(Restart, OneAndTwoThreadsAreBitIdentical) {
+// The bed stepped `steps` steps on one thread and on `threads`: the same bits. Returns the
+// neighbour builds of the run.
+std::uint64_t expect_threads_identical(int threads, std::uint64_t steps) {
   System one = small_sheared_bed(1);
-  System two = one;
-  two.params.threads = 2;
-  one.run(1000);
-  two.run(1000);
-  expect_identical(one, two);
+  System many = one;
+  many.params.threads = threads;
+  one.run(steps);
+  many.run(steps);
+  expect_identical(one, many);
+  return many.stats.neighbour_builds;
 }
+
+TEST(Restart, OneAndTwoThreadsAreBitIdentical) { expect_threads_identical(2, 1000); }
 
 // Three threads on this bed: the ranges of pairs and slots move with the threads' measured
 // times at every rebuild (and the slots' owners with them), and nothing may follow.
 TEST(Restart, ThreeThreadsWithMovingRangesAreBitIdenticalToOne) {
-  System one = small_sheared_bed(1);
-  System three = one;
-  three.params.threads = 3;
-  one.run(600);
-  three.run(600);
-  EXPECT_GT(three.stats.neighbour_builds, 5u);
-  expect_identical(one, three);
+  EXPECT_GT(expect_threads_identical(3, 600), 5u);
 }
 
 TEST(Restart, ThreadRangesFollowTheMeasuredTimes) {
