@@ -404,8 +404,8 @@ template <bool Improved>
 }
 
 // With `sums`, each pair in contact adds its force and torques at once to the sums of
-// those of its two slots that this thread owns (`owner[slot] == me`; every slot when
-// `owner` is null), in list order, and writes its PairForce for the gather where a slot is
+// those of its two slots that this thread owns (bits 0 and 1 of `owned[pair]` for its i
+// and j slots when `Shared`; every slot otherwise), in list order, and writes its PairForce for the gather where a slot is
 // another thread's; without `sums`, every pair writes its PairForce. A slot's owner is the
 // thread whose range holds the slot's first pair, and the gather adds the later threads'
 // terms after the owner's, in list order: a particle's sum has the same terms in the same
@@ -427,10 +427,12 @@ inline void store_touching(std::uint8_t* dst, unsigned touch) {
   }
 }
 
+// (Inlined: the threads' instantiation, called apart, ran 3 % slower.)
 template <bool Improved, bool Shared, class Law, class Position, class Motion, class Sum>
-void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint32_t dummy,
-                 const Law* laws, double dt, std::size_t q0, std::size_t q1, double& max_ratio,
-                 Sum* sums, const std::uint16_t* owner, std::uint16_t me) {
+[[gnu::always_inline]] inline void pair_forces(PairTable& P, const Position* pos, const Motion* mot,
+                                               std::uint32_t dummy, const Law* laws, double dt,
+                                               std::size_t q0, std::size_t q1, double& max_ratio,
+                                               Sum* sums, const std::uint8_t* owned) {
   static_assert(sizeof(Position) == 4 * sizeof(double) && sizeof(Motion) == 8 * sizeof(double));
   const double* pos_base = &pos[0].x;
   const double* mot_base = &mot[0].vx;
@@ -535,7 +537,8 @@ void pair_forces(PairTable& P, const Position* pos, const Motion* mot, std::uint
         const double fx = out.fx[l], fy = out.fy[l], fz = out.fz[l];
         const double cx = out.cx[l], cy = out.cy[l], cz = out.cz[l];
         // (With one thread, `Shared` false, every slot is this thread's.)
-        const bool mine_a = !Shared || owner[sa[l]] == me, mine_b = !Shared || owner[sb[l]] == me;
+        const unsigned own = Shared ? owned[q + l] : 3u;
+        const bool mine_a = own & 1u, mine_b = own & 2u;
         if (mine_a) {
           Sum& a = sums[sa[l]];
           const double r_a = ra[l];
@@ -661,6 +664,10 @@ void System::partition_for_threads(int threads) {
     slot_owner_[s] = std::uint16_t(t);
     slot_tail_[s] = e;
   }
+  pair_owned_.assign(npairs, 0);
+  for (std::size_t t = 0; t < T; ++t)
+    for (std::size_t q = pair_bounds_[t]; q < pair_bounds_[t + 1]; ++q)
+      pair_owned_[q] = std::uint8_t((slot_owner_[P.slot_i[q]] == t ? 1u : 0u) | (slot_owner_[P.slot_j[q]] == t ? 2u : 0u));
   parts_threads_ = threads, parts_list_ = list_version_;
 }
 
@@ -719,15 +726,15 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
     const auto* pos = packed_position_.data();
     const auto* mot = packed_motion_.data();
     const auto* laws = pair_laws_.data();
-    const auto me = std::uint16_t(t);
+    const std::uint8_t* owned = pair_owned_.data();
     if (scheme == Integrator::Improved && owner)
-      pair_forces<true, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+      pair_forces<true, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
     else if (scheme == Integrator::Improved)
-      pair_forces<true, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+      pair_forces<true, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
     else if (owner)
-      pair_forces<false, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+      pair_forces<false, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
     else
-      pair_forces<false, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owner, me);
+      pair_forces<false, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
   }
   const double t_gather = T > 1 ? omp_get_wtime() : 0.0;
 #pragma omp barrier

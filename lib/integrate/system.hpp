@@ -234,6 +234,7 @@ class System {
   std::vector<std::size_t> pair_bounds_, slot_bounds_;
   std::vector<std::uint16_t> slot_owner_;
   std::vector<std::uint32_t> slot_tail_;
+  std::vector<std::uint8_t> pair_owned_;  // per pair: its i (bit 0) and j (bit 1) slots are its thread's
   std::uint64_t list_version_ = 0, parts_list_ = 0;
   int parts_threads_ = 0;
   std::vector<PackedMotion> packed_motion_;
