@@ -403,15 +403,6 @@ template <bool Improved>
   return out;
 }
 
-// With `sums`, each pair in contact adds its force and torques at once to the sums of
-// those of its two slots that this thread owns (bits 0 and 1 of `owned[pair]` for its i
-// and j slots when `Shared`; every slot otherwise), in list order, and writes its PairForce for the gather where a slot is
-// another thread's; without `sums`, every pair writes its PairForce. A slot's owner is the
-// thread whose range holds the slot's first pair, and the gather adds the later threads'
-// terms after the owner's, in list order: a particle's sum has the same terms in the same
-// order, with the same operations (std::fma), for any number of threads, so the forces
-// are bit-identical. Pairs out of contact, whose terms are zeros, are left out (a sum
-// that starts at +0 is changed by no zero term).
 // Lane l's contact flag (bit l of `touch`) as byte l of dst, for the kVec lanes.
 inline void store_touching(std::uint8_t* dst, unsigned touch) {
   if constexpr (kVec == 4) {
@@ -427,6 +418,16 @@ inline void store_touching(std::uint8_t* dst, unsigned touch) {
   }
 }
 
+// With `sums`, each pair in contact adds its force and torques at once to the sums of
+// those of its two slots that this thread owns (bits 0 and 1 of `owned[pair]` for its i
+// and j slots when `Shared`; every slot otherwise), in list order, and writes its
+// PairForce for the gather where a slot is another thread's; without `sums`, every pair
+// writes its PairForce. A slot's owner is the thread whose range holds the slot's first
+// pair, and the gather adds the later threads' terms after the owner's, in list order: a
+// particle's sum has the same terms in the same order, with the same operations
+// (std::fma), for any number of threads, so the forces are bit-identical. Pairs out of
+// contact, whose terms are zeros, are left out (a sum that starts at +0 is changed by no
+// zero term).
 // (Inlined: the threads' instantiation, called apart, ran 3 % slower.)
 template <bool Improved, bool Shared, class Law, class Position, class Motion, class Sum>
 [[gnu::always_inline]] inline void pair_forces(PairTable& P, const Position* pos, const Motion* mot,
@@ -667,7 +668,8 @@ void System::partition_for_threads(int threads) {
   pair_owned_.assign(npairs, 0);
   for (std::size_t t = 0; t < T; ++t)
     for (std::size_t q = pair_bounds_[t]; q < pair_bounds_[t + 1]; ++q)
-      pair_owned_[q] = std::uint8_t((slot_owner_[P.slot_i[q]] == t ? 1u : 0u) | (slot_owner_[P.slot_j[q]] == t ? 2u : 0u));
+      pair_owned_[q] =
+          std::uint8_t((slot_owner_[P.slot_i[q]] == t ? 1u : 0u) | (slot_owner_[P.slot_j[q]] == t ? 2u : 0u));
   parts_threads_ = threads, parts_list_ = list_version_;
 }
 
@@ -695,7 +697,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   const std::size_t npairs = P.size();
   const std::size_t nslots = P.order.size();
   SlotSum* const sums = slot_sums_.data();
-  const std::uint16_t* const owner = threads > 1 ? slot_owner_.data() : nullptr;
+  const bool shared = threads > 1;  // slots owned by several threads (partition_for_threads())
   const std::uint32_t* const tail = slot_tail_.data();
   // Contiguous ranges: each thread packs, computes and gathers about the same region of the
   // bed (cell order), so its data stay in its own core's cache. No result depends on which
@@ -704,7 +706,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   // The planned ranges; should OpenMP give another number of threads, even ones, and
   // every slot's terms then go through the gather.
   const bool planned = T == std::size_t(threads);
-  const bool owned = planned && (T == 1 || owner);
+  const bool owned = planned;  // the running sums follow the owners of these ranges
   const std::size_t q0 = planned && T > 1 ? pair_bounds_[t] : npairs * t / T;
   const std::size_t q1 = planned && T > 1 ? pair_bounds_[t + 1] : npairs * (t + 1) / T;
   const std::size_t s0 = planned && T > 1 ? slot_bounds_[t] : nslots * t / T;
@@ -727,18 +729,18 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
     const auto* mot = packed_motion_.data();
     const auto* laws = pair_laws_.data();
     const std::uint8_t* owned = pair_owned_.data();
-    if (scheme == Integrator::Improved && owner)
+    if (scheme == Integrator::Improved && shared)
       pair_forces<true, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
     else if (scheme == Integrator::Improved)
       pair_forces<true, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
-    else if (owner)
+    else if (shared)
       pair_forces<false, true>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
     else
       pair_forces<false, false>(P, pos, mot, dummy, laws, dt, q0, q1, max_pair_ratio, own_sums, owned);
   }
-  const double t_gather = T > 1 ? omp_get_wtime() : 0.0;
+  const double t_pairs_end = T > 1 ? omp_get_wtime() : 0.0;
 #pragma omp barrier
-  const double t_gather_start = T > 1 ? omp_get_wtime() : 0.0;
+  const double t_gather = T > 1 ? omp_get_wtime() : 0.0;
 
   // Each particle's sum of its pair terms, in list order: its owner's running sum, then
   // the later threads' terms. Then planes, gravity and the stabilising force.
@@ -758,7 +760,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
       SlotSum& S = sums[s];
       fx = S.fx, fy = S.fy, fz = S.fz, tx = S.tx, ty = S.ty, tz = S.tz;
       S = SlotSum{};  // ready for the next evaluation
-      e0 = owner ? tail[s] : P.offset[k + 1];
+      e0 = shared ? tail[s] : P.offset[k + 1];
     }
     for (std::uint32_t e = e0; e < P.offset[k + 1]; ++e) {
       const std::uint32_t code = P.gather[e];
@@ -843,8 +845,8 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   }
   if (planned && T > 1) {
     ThreadTimes& times = thread_times_[t];
-    times.pairs += t_gather - t_pairs;
-    times.slots += (t_pairs - t_start) + (omp_get_wtime() - t_gather_start);
+    times.pairs += t_pairs_end - t_pairs;
+    times.slots += (t_pairs - t_start) + (omp_get_wtime() - t_gather);
   }
 }
 

@@ -195,8 +195,8 @@ class System {
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
   std::vector<PairLaw> pair_laws_;  // the same, for the pair kernel
   std::vector<PackedPosition> packed_position_;
-  // Per slot, the running sums of the pair forces and torques on its particle (one thread;
-  // zero between evaluations).
+  // Per slot, the running sums of the pair forces and torques on its particle, kept by the
+  // thread that owns the slot (zero between evaluations).
   struct alignas(64) SlotSum {
     double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0, unused0 = 0, unused1 = 0;
   };
@@ -206,8 +206,9 @@ class System {
   // and gathers the slots [slot_bounds_[t], slot_bounds_[t + 1]). The bounds, as fractions
   // of the list, follow the threads' measured times (`thread_times_`, since the last list),
   // so that no thread waits long for the others; no result depends on them. Per slot: the
-  // thread that owns its running sum (the one whose range holds its first pair) and the
-  // first of its gather entries beyond that range.
+  // thread that owns its running sum (the one whose range holds its first pair; scratch of
+  // the partition) and the first of its gather entries beyond that range; per pair, which
+  // of its two slots its own thread owns.
   struct alignas(64) ThreadTimes {
     double pairs = 0, slots = 0;  // seconds in the pair kernel; stepping and gathering
   };
@@ -234,7 +235,7 @@ class System {
   std::vector<std::size_t> pair_bounds_, slot_bounds_;
   std::vector<std::uint16_t> slot_owner_;
   std::vector<std::uint32_t> slot_tail_;
-  std::vector<std::uint8_t> pair_owned_;  // per pair: its i (bit 0) and j (bit 1) slots are its thread's
+  std::vector<std::uint8_t> pair_owned_;  // bit 0: the i slot, bit 1: the j slot
   std::uint64_t list_version_ = 0, parts_list_ = 0;
   int parts_threads_ = 0;
   std::vector<PackedMotion> packed_motion_;
