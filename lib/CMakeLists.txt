@@ -2,7 +2,7 @@
 # percola_core: the DEM engine, scenes, checkpoints and measurements.
 # CGAL and Ceres stay inside their own libraries (throats/, fit/) so that they do not
 # slow down every other compile.
-file(GLOB percola_io_sources CONFIGURE_DEPENDS io/*.cpp)
+file(GLOB percola_io_sources CONFIGURE_DEPENDS io/*.cpp stage/*.cpp)
 add_library(percola_io STATIC ${percola_io_sources})
 target_include_directories(percola_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(percola_io SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})

@@ -2,7 +2,6 @@
 // writes the parameters with errors (HDF5, Markdown table, JSON summary line).
 // Read, fit, write: the models and fits live in lib/fit.
 #include <glob.h>
-#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
@@ -17,9 +16,9 @@
 #include "fit/inputs.hpp"
 #include "fit/report.hpp"
 #include "fit/study.hpp"
+#include "io/atomic_file.hpp"
 #include "io/hdf5_file.hpp"
-#include "io/provenance.hpp"
-#include "io/stage.hpp"
+#include "stage/driver.hpp"
 
 namespace {
 
@@ -60,15 +59,6 @@ std::vector<std::string> expand_inputs(const std::vector<std::string>& patterns)
   return files;
 }
 
-// A file written under a temporary name, removed unless renamed into place.
-struct TemporaryFile {
-  std::string path;
-  bool kept = false;
-  ~TemporaryFile() {
-    if (!kept) std::remove(path.c_str());
-  }
-};
-
 std::string default_table_path(const std::string& out) {
   return std::filesystem::path(out).replace_extension(".md").string();
 }
@@ -83,6 +73,7 @@ int main(int argc, char** argv) {
       "gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d). "
       "Errors are 1 sigma from the unscaled covariance (input standard errors taken as known).",
       "percola-fit"};
+  percola::stage::Stage stg("fit", app);
   std::vector<std::string> in_patterns;
   std::string out_path, table_path;
   bool c1_from_static = false;
@@ -103,41 +94,44 @@ int main(int argc, char** argv) {
       "--low-shear-max-gd", low_shear_max_gd,
       "Largest gd* (dimensionless, gamma_dot sqrt(d/g)) of the low-shear points (default: "
       "the gd* of each R's measured maximum of vp*)");
-  max_gd_option->check(CLI::PositiveNumber);
+  max_gd_option->check(percola::stage::positive(1e3));
   app.add_option("--high-shear-min-gd", high_shear_min_gd,
                  "Smallest gd* (dimensionless) of the points of vp* = A_R gd*^-a")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(percola::stage::positive(1e3));
   app.add_option("--high-shear-min-vrms", high_shear_min_vrms,
                  "Smallest vrms* (dimensionless, v_rms / sqrt(g d)) of the points of "
                  "vp* = B_R vrms*^-b")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(percola::stage::positive(1e3));
   app.add_option("--threads", threads, "Worker threads (accepted; the fits are small and serial)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1024));
   app.set_config("--config", "", "CLI11 config file (TOML/INI); command-line options win");
 
-  try {
-    percola::io::last_value_wins(app);
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    if (e.get_exit_code() == 0) return app.exit(e);  // --help
-    std::cerr << "percola-fit: error: " << e.what() << "\n";
-    return 2;
-  }
+  stg.output_options({"table"});
+  if (const auto rc = stg.parse(argc, argv)) return *rc;
   if (table_path.empty()) table_path = default_table_path(out_path);
 
-  try {
+  return stg.run([&] {
+    const auto files = expand_inputs(in_patterns);
+    stg.claim_output(out_path, files);
+    if (std::filesystem::path(table_path).extension() != ".md") throw percola::Error("--table must end in .md: " + table_path);
+    for (const auto& f : files) {
+      std::error_code ec;
+      if (std::filesystem::exists(f, ec) && std::filesystem::exists(table_path, ec) && std::filesystem::equivalent(f, table_path, ec))
+        throw percola::Error("--table " + table_path + " is the same file as the input " + f);
+    }
     percola::fit::FitSettings settings;
     settings.c1_from_static = c1_from_static;
     if (*max_gd_option) settings.low_shear_max_gamma_dot_star = low_shear_max_gd;
     settings.high_shear_min_gamma_dot_star = high_shear_min_gd;
     settings.high_shear_min_v_rms_star = high_shear_min_vrms;
 
-    const auto files = expand_inputs(in_patterns);
-    std::cerr << "percola-fit: reading " << files.size() << " file(s)\n";
+    for (const auto& f : files)
+      if (!std::filesystem::is_regular_file(f)) throw percola::Error("--in " + f + ": file not found");
     const auto inputs = percola::fit::read_fit_inputs(files);
+    std::cerr << "percola-fit: read " << files.size() << " file(s)\n";
     for (const auto& f : inputs.runs_without_passes)
       std::cerr << "percola-fit: note: " << f << " has no fine passes (vp* undefined); left out of the fits\n";
     std::cerr << "percola-fit: " << inputs.shear_points.size() << " shear point(s), "
@@ -145,30 +139,20 @@ int main(int argc, char** argv) {
     const auto study = percola::fit::fit_study(inputs, settings);
     for (const auto& w : study.warnings) std::cerr << "percola-fit: warning: " << w << "\n";
 
-    // Both outputs appear only when complete: the table goes to a temporary file that is
-    // renamed after the HDF5 file is committed.
+    // The table is written after the HDF5 file, each atomically; a failed table removes
+    // the HDF5 file again, so that both appear or neither.
     auto file = percola::h5::File::create(out_path);
-    percola::io::write_provenance(file, "fit", app.config_to_str(true, false));
+    stg.write_provenance(file, "fit");
     percola::fit::write_fit_file(file, study, inputs.files);
-    TemporaryFile table_tmp{table_path + ".tmp." + std::to_string(::getpid())};
-    {
-      std::ofstream table(table_tmp.path);
-      table << percola::fit::markdown_table(study);
-      if (!table.good()) throw percola::Error("cannot write " + table_path);
-    }
+    const std::string table = percola::fit::markdown_table(study);
     file.commit();
-    std::error_code ec;
-    std::filesystem::rename(table_tmp.path, table_path, ec);
-    if (ec) {
+    try {
+      percola::io::write_file_atomically(table_path, table);
+    } catch (...) {
       std::remove(out_path.c_str());
-      throw percola::Error("cannot write " + table_path + ": " + ec.message());
+      throw;
     }
-    table_tmp.kept = true;
     std::cerr << "percola-fit: wrote " << out_path << " and " << table_path << "\n";
     std::cout << percola::fit::summary_json(study) << std::endl;
-  } catch (const std::exception& e) {
-    std::cerr << "percola-fit: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+  });
 }

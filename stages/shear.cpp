@@ -1,27 +1,30 @@
 // percola-shear: fines of diameter d/R percolating through a sheared (or static) bed
-// (SPEC sections 5-6): passes through the measurement band, v_p, v_rms, trapping, depth,
-// with checkpoints and bit-for-bit resume.
+// (docs/model.md, "Fines" and "Measurements"): passes through the measurement band, v_p,
+// v_rms, trapping, depth, with checkpoints and bit-for-bit resume.
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <sstream>
 
 #include "analysis/invariants.hpp"
 #include "core/error.hpp"
 #include "io/progress.hpp"
-#include "io/provenance.hpp"
-#include "io/stage.hpp"
 #include "percolation/shear_run.hpp"
+#include "stage/driver.hpp"
+#include "stage/integrating.hpp"
 #include "state/checkpoint.hpp"
 
 using namespace percola;
 using namespace percola::percolation;
+using stage::between;
+using stage::non_negative;
+using stage::positive;
 
 int main(int argc, char** argv) {
   CLI::App app{"percola-shear: fines percolating through a sheared bed of large spheres"};
+  stage::Stage stg("shear", app);
   ShearOptions o;
   std::string in, out, coupling = "two-way", integrator;
   double gamma_dot = 0, P0 = 0, kappa = 0, dt_fraction = 0, fine_density = 0, restitution = 0, friction = 0;
@@ -30,43 +33,44 @@ int main(int argc, char** argv) {
   bool resume = false, quiet = false;
   app.add_option("--in", in, "equilibrated bed checkpoint (stage equilibrate, prepare or shear-checkpoint)")->required();
   app.add_option("--out", out, "output file (.h5)")->required();
-  app.add_option("--R", o.size_ratio, "size ratio d/d_f, from 1.5 to 50")->capture_default_str();
+  app.add_option("--R", o.size_ratio, "size ratio d/d_f, from 1.5 to 50")->capture_default_str()->check(between(1.5, 50));
   app.add_option("--coupling", coupling, "two-way (fines push back on the bed) or tracer (sub-cycled, no reaction)")
       ->check(CLI::IsMember({"two-way", "tracer"}))->capture_default_str();
-  app.add_option("--passes", o.passes, "stop after this many fines reached the bottom of the band (0: by time only)")->capture_default_str();
-  app.add_option("--max-time", o.max_time, "stop after this much simulated time (s)")->capture_default_str();
-  app.add_option("--active-fines", o.active_fines, "fines in the bed at once (they never interact)")->capture_default_str();
-  app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); default the input's; 0: a static bed");
-  app.add_option("--P0", P0, "overburden pressure (Pa); default the input's");
-  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless); default the input's");
-  app.add_option("--band-low", o.band_low, "bottom of the measurement band, fraction of h above the bottom plane")->capture_default_str();
-  app.add_option("--band-high", o.band_high, "top of the measurement band, fraction of h above the bottom plane")->capture_default_str();
-  app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time of the smallest particle integrated at that step; default the input's");
+  app.add_option("--passes", o.passes, "stop after this many fines reached the bottom of the band (0: by time only)")->capture_default_str()->check(between(0, 1e8));
+  app.add_option("--max-time", o.max_time, "stop after this much simulated time (s)")->capture_default_str()->check(positive(1e6));
+  app.add_option("--active-fines", o.active_fines, "fines in the bed at once (they never interact), 1 to 100000")->capture_default_str()->check(between(1, 100000));
+  app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); default the input's; 0: a static bed")->check(non_negative(1e6));
+  app.add_option("--P0", P0, "overburden pressure (Pa); default the input's")->check(positive(1e10));
+  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless); default the input's")->check(non_negative(1e6));
+  app.add_option("--band-low", o.band_low, "bottom of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
+  app.add_option("--band-high", o.band_high, "top of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
+  app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time of the smallest particle integrated at that step, in (0, 1]; default the input's")->check(positive(1));
   app.add_option("--integrator", integrator, "improved|classic; default the input's")->check(CLI::IsMember({"improved", "classic"}));
-  app.add_option("--fine-density", fine_density, "fine density (kg/m^3); default the bed's");
-  app.add_option("--restitution-bed-fine", restitution, "bed-fine restitution; default the input's");
-  app.add_option("--friction-bed-fine", friction, "bed-fine friction coefficient; default the input's");
-  app.add_option("--seed", seed, "reseed the random generator (insertion places); default: continue the input's");
-  app.add_option("--sample-interval", o.sample_interval, "interval of the v_rms, phi and depth samples (s); 0: 0.1 sqrt(d/g)")->capture_default_str();
-  app.add_option("--trap-window", o.trap_window, "trapping window, in units of the fine's collision time sqrt(d_f/g)")->capture_default_str();
-  app.add_option("--trap-fraction", o.trap_fraction, "trapped while the vertical displacement over the window is below this, in d_f")->capture_default_str();
-  app.add_option("--fine-skin", o.fine_skin, "tracer: fine-bed neighbour skin, in d (raised to cover the bed's fastest motion)")->capture_default_str();
-  app.add_option("--batches", o.batches, "batches of the jackknife standard errors")->capture_default_str();
+  app.add_option("--fine-density", fine_density, "fine density (kg/m^3); default the bed's")->check(positive(1e6));
+  app.add_option("--restitution-bed-fine", restitution, "bed-fine restitution, in (0, 1]; default the input's")->check(positive(1));
+  app.add_option("--friction-bed-fine", friction, "bed-fine friction coefficient; default the input's")->check(non_negative(100));
+  app.add_option("--seed", seed, "reseed the random generator (insertion places), a whole number >= 0; default: continue the input's")->check(non_negative());
+  app.add_option("--sample-interval", o.sample_interval, "interval of the v_rms, phi and depth samples (s); 0: 0.1 sqrt(d/g); at most 1e7 samples over --max-time")->capture_default_str()->check(non_negative(1e6));
+  app.add_option("--trap-window", o.trap_window, "trapping window, in units of the fine's collision time sqrt(d_f/g)")->capture_default_str()->check(positive(1e6));
+  app.add_option("--trap-fraction", o.trap_fraction, "trapped while the vertical displacement over the window is below this, in d_f")->capture_default_str()->check(positive(1e6));
+  app.add_option("--fine-skin", o.fine_skin, "tracer: fine-bed neighbour skin, in d (raised to cover the bed's fastest motion)")->capture_default_str()->check(positive(10));
+  app.add_option("--batches", o.batches, "batches of the jackknife standard errors, 2 to 100000")->capture_default_str()->check(between(2, 100000));
   app.add_option("--overlap-bound", overlap_bound, "stop if an overlap in the bed (and two-way fines) exceeds this fraction of the smaller radius; 0: "
-                 "10 times the static Hertz overlap under the scene's largest load, at least 0.1")->capture_default_str();
+                 "10 times the static Hertz overlap under the scene's largest load, at least 0.1")->capture_default_str()->check(non_negative(1));
   app.add_option("--threads", o.threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
-  app.add_option("--checkpoint-every", checkpoint_every, "write OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str();
-  app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists (same options)");
+  app.add_option("--checkpoint-every", checkpoint_every, "write OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str()->check(non_negative(1e6));
+  app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists; a checkpoint made with other physics options or input is refused, "
+             "while --passes and --max-time may extend the run");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  app.set_config("--config");
-  io::last_value_wins(app);
-  CLI11_PARSE(app, argc, argv);
+  app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
+  stg.stopping_options({"passes", "max-time"});
+  if (const auto rc = stg.parse(argc, argv)) return *rc;
+  stg.set_quiet(quiet);
 
-  return io::run_stage("shear", [&]() -> int {
+  return stg.run([&] {
     const auto wall_start = std::chrono::steady_clock::now();
     auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count(); };
-    if (std::filesystem::path(out).extension() != ".h5") throw Error("--out must end in .h5");
-    if (!std::isfinite(checkpoint_every) || checkpoint_every < 0) throw Error("--checkpoint-every must be >= 0 (s)");
+    stg.claim_output(out, {in});
     o.coupling = parse_coupling(coupling);
     if (app.count("--gamma-dot")) o.gamma_dot = gamma_dot;
     if (app.count("--P0")) o.overburden_pressure = P0;
@@ -78,45 +82,33 @@ int main(int argc, char** argv) {
     if (app.count("--friction-bed-fine")) o.friction_bed_fine = friction;
     if (app.count("--seed")) o.seed = seed;
     validate(o);
-    // Options left at the input's values have no value of their own: leave them out, so
-    // that the text can be fed back with --config.
-    std::string config;
-    {
-      std::istringstream lines(io::resolved_config(app));
-      for (std::string line; std::getline(lines, line);)
-        if (line.size() < 3 || line.compare(line.size() - 3, 3, "=\"\"") != 0) config += line + "\n";
-    }
-    const std::string ckpt = out + ".ckpt.h5";
+    stg.record_input("in", in);
+    const std::string ckpt = stg.checkpoint_path();
 
     std::optional<ShearRun> run;
     if (resume && std::filesystem::exists(ckpt)) {
       const auto f = h5::File::open(ckpt);
+      stg.check_resume(f);
       run.emplace(ShearRun::from_checkpoint(f));
       run->check_resume_compatible(o);
       run->set_run_length(o.passes, o.max_time);
       run->set_threads(o.threads);
-      if (!quiet)
-        std::fprintf(stderr, "percola-shear: resuming from %s at %.4f s (%lld passes)\n", ckpt.c_str(),
-                     run->elapsed(), (long long)run->measurement().completed_passes());
+      stg.note("resuming from " + ckpt + " at " + stage::number(run->elapsed()) + " s (" +
+               std::to_string(run->measurement().completed_passes()) + " passes)");
     } else {
       System bed = read_checkpoint(in, {"equilibrate", "prepare", "shear-checkpoint"});
       run.emplace(std::move(bed), o);
     }
 
     io::Progress progress("percola-shear", 1000, 5.0, !quiet);
-    double next_checkpoint = checkpoint_every > 0 ? run->elapsed() + checkpoint_every : INFINITY;
+    stage::Cadence cadence(checkpoint_every, run->elapsed());
     const double scale = std::sqrt(run->system().params.gravity * run->system().box.d);
     std::uint64_t steps = 0;
     // Invariants of every integrating stage (lib/analysis/invariants.hpp), on the System.
     InvariantGuard guard(run->system(), {overlap_bound, false, 0, 50});
     while (!run->finished()) {
       run->advance();
-      try {
-        guard.check(run->system());
-      } catch (const InvariantViolation& e) {
-        const auto diag = write_diagnostic(out, run->system(), "shear", config);
-        throw Error(std::string(e.what()) + "; state written to " + diag);
-      }
+      stage::after_step(guard, run->system(), stg);
       if (++steps % 256 == 0) {
         char extra[160];
         std::snprintf(extra, sizeof extra, "t=%.3fs passes=%lld v_p*=%.4f", run->elapsed(),
@@ -124,12 +116,12 @@ int main(int argc, char** argv) {
                       -run->measurement().running_v_p() / scale);
         progress.update(std::uint64_t(1000 * run->progress()), extra);
       }
-      if (run->elapsed() >= next_checkpoint) {
+      if (cadence.due(run->elapsed())) {
         auto f = h5::File::create(ckpt);
-        io::write_provenance(f, "shear-checkpoint", config);
+        stg.write_provenance(f, "shear-checkpoint", true);
         run->write_checkpoint(f, wall());
         f.commit();
-        next_checkpoint = run->elapsed() + checkpoint_every;
+        cadence.written(run->elapsed());
       }
     }
 
@@ -146,11 +138,10 @@ int main(int argc, char** argv) {
                    "compare with --coupling two-way at this R\n",
                    summary.max_fine_overlap_ratio, fine_bound);
     auto f = h5::File::create(out);
-    io::write_provenance(f, "shear", config);
+    stg.write_provenance(f, "shear");
     run->write_output(f, summary);
     f.commit();
     std::filesystem::remove(ckpt);
     std::cout << summary_json(summary) << std::endl;
-    return 0;
   });
 }

@@ -15,7 +15,7 @@
 #include "io/hdf5_file.hpp"
 #include "io/provenance.hpp"
 #include "io/json.hpp"
-#include "io/stage.hpp"
+#include "stage/driver.hpp"
 #include "throats/bed.hpp"
 #include "throats/statistics.hpp"
 #include "throats/triangulation.hpp"
@@ -36,18 +36,13 @@ double parse_size_ratio(const std::string& text) {
   const double value = std::strtod(text.c_str(), &end);
   if (text.empty() || *end != '\0' || !std::isfinite(value) || value <= 0)
     throw Error("--R: '" + text + "' is not a positive number");
+  if (value < 1 || value > 1000) throw Error("--R: " + text + " is not a size ratio d/d_f from 1 to 1000");
   return value;
 }
 
 // JSON has no infinity (e.g. R_t with no open facet): null.
 std::string json_number(double v) { return io::json_number(v, 12); }
 using io::json_string;
-
-std::string one_line(std::string s) {
-  for (auto& c : s)
-    if (c == '\n' || c == '\r') c = ' ';
-  return trim(s);
-}
 
 }  // namespace
 
@@ -58,6 +53,7 @@ int main(int argc, char** argv) {
       "centres, periodic in x and z, inside the measurement band; and P_p(R), the fraction "
       "of throats wider than a fine of diameter d / R."};
   app.set_help_flag("--help", "Print this help and exit");
+  stage::Stage stg("throats", app);
   std::string in, out;
   std::vector<std::string> ratio_text = {"2", "3", "4", "5", "6", "6.5", "7"};
   bool regular = false;
@@ -74,37 +70,34 @@ int main(int argc, char** argv) {
   app.add_option("--band-low", band_low,
                  "Bottom of the measurement band, as a fraction of the gap h between the wall "
                  "planes above the bottom plane (dimensionless)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(stage::between(0, 1));
   app.add_option("--band-high", band_high,
                  "Top of the measurement band, fraction of h above the bottom plane (dimensionless)")
-      ->capture_default_str();
-  app.add_option("--bins", bins, "Histogram bins of diameter / d")
-      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->check(stage::between(0, 1));
+  app.add_option("--bins", bins, "Histogram bins of diameter / d, 1 to 100000")
+      ->check(stage::between(1, 100000))
       ->capture_default_str();
   app.add_option("--hist-max", histogram_top,
                  "Top histogram edge in units of d (dimensionless; 0: the largest diameter)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(stage::non_negative(1e3));
   app.add_option("--threads", threads, "Worker threads (accepted; the triangulation is sequential)")
-      ->check(CLI::PositiveNumber)
+      ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
 
-  try {
-    io::last_value_wins(app);
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    if (e.get_exit_code() == 0) return app.exit(e);  // --help
-    std::cerr << "percola-throats: error: " << one_line(e.what()) << "\n";
-    return e.get_exit_code();
-  }
+  if (const auto rc = stg.parse(argc, argv)) return *rc;
 
-  return io::run_stage("throats", [&]() -> int {
+  return stg.run([&] {
+    stg.claim_output(out, {in});
     // The R list, with each R's text kept as given: it names the JSON keys and attributes.
     std::vector<std::string> ratio_keys;
     std::vector<double> ratios;
     for (const auto& t : ratio_text) {
       const std::string key = trim(t);
-      if (key.empty()) continue;
+      if (key.empty()) throw Error("--R: an empty size ratio in the list (write e.g. --R 2,3,6.5)");
       if (std::find(ratio_keys.begin(), ratio_keys.end(), key) != ratio_keys.end())
         throw Error("--R: " + key + " given twice");
       ratio_keys.push_back(key);
@@ -141,7 +134,7 @@ int main(int argc, char** argv) {
     const ThroatStatistics stats = throat_statistics(diameter, bed.d, ratios, bins, histogram_top);
 
     auto file = h5::File::create(out);
-    io::write_provenance(file, "throats", io::resolved_config(app));
+    stg.write_provenance(file, "throats");
     // One row per counted facet, ordered by the facets' particle indices.
     file.write("/constrictions/diameter", diameter, "m");
     file.write("/constrictions/diameter_over_d", diameter_over_d, "1");
@@ -179,6 +172,5 @@ int main(int argc, char** argv) {
       json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(stats.P_p[i]);
     json << "}}";
     std::cout << json.str() << std::endl;
-    return 0;
   });
 }

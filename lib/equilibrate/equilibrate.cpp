@@ -23,11 +23,26 @@ double default_P0_initial(const System& s, const EquilibrateOptions& o) {
   return std::max(floor, rho * v * v);
 }
 
-void start_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st) {
-  if (!(o.gamma_dot > 0) || !std::isfinite(o.gamma_dot)) throw Error("--gamma-dot must be positive");
-  if (!(o.phi_min > 0 && o.phi_max < 0.74 && o.phi_min < o.phi_max))
+void validate(const EquilibrateOptions& o) {
+  auto finite = [](double v) { return std::isfinite(v); };
+  if (!(o.gamma_dot > 0) || !finite(o.gamma_dot)) throw Error("--gamma-dot must be positive and finite (1/s)");
+  if (!(o.phi_min > 0 && o.phi_max < 0.74 && o.phi_min < o.phi_max) || !finite(o.phi_min) || !finite(o.phi_max))
     throw Error("the phi range must lie in (0, 0.74) with --phi-min < --phi-max");
-  if (!(o.kappa >= 0) || !std::isfinite(o.kappa)) throw Error("--kappa must be >= 0");
+  if (!(o.kappa >= 0) || !finite(o.kappa)) throw Error("--kappa must be >= 0");
+  if (!(o.P0_initial >= 0) || !finite(o.P0_initial)) throw Error("--P0 must be >= 0 (Pa)");
+  if (!(o.P0_floor >= 0) || !finite(o.P0_floor)) throw Error("--P0-floor must be >= 0 (Pa)");
+  if (!(o.spinup_strain >= 0) || !finite(o.spinup_strain)) throw Error("--spinup-strain must be >= 0");
+  if (!(o.window_strain > 0) || !finite(o.window_strain)) throw Error("--window-strain must be positive");
+  if (!(o.verify_strain > 0) || !finite(o.verify_strain)) throw Error("--verify-strain must be positive");
+  if (!(o.sample_strain > 0) || !(o.sample_strain <= o.window_strain))
+    throw Error("the sample strain must be positive and at most --window-strain");
+  if (o.max_windows < 1) throw Error("--max-windows must be at least 1");
+  if (!(o.band_low >= 0 && o.band_high <= 1 && o.band_low < o.band_high))
+    throw Error("the band needs 0 <= --band-low < --band-high <= 1 (fractions of h)");
+}
+
+void start_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st) {
+  validate(o);
   s.params.gamma_dot = o.gamma_dot;
   s.params.kappa = o.kappa;
   s.top.drive = WallDrive::Shear;
@@ -36,6 +51,7 @@ void start_equilibration(System& s, const EquilibrateOptions& o, EquilibrateStat
   st.P0 = o.P0_initial > 0 ? o.P0_initial : default_P0_initial(s, o);
   const double floor = o.P0_floor > 0 ? o.P0_floor : default_P0_floor(s);
   st.P0 = std::max(st.P0, floor);
+  st.max_P0 = st.P0;
   s.set_overburden_pressure(st.P0);
 }
 
@@ -69,7 +85,7 @@ void reset_verification(EquilibrateState& st) {
 }  // namespace
 
 EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st,
-                                    const std::function<void(const System&, const EquilibrateState&)>& on_window,
+                                    const std::function<void(const System&, const EquilibrateState&)>& on_step,
                                     const std::function<void(const System&)>& after_step) {
   const double floor = o.P0_floor > 0 ? o.P0_floor : default_P0_floor(s);
   const double target = 0.5 * (o.phi_min + o.phi_max);
@@ -77,6 +93,7 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
   EquilibrateResult r;
   auto set_p0 = [&](double p) {
     st.P0 = std::max(floor, p);
+    st.max_P0 = std::max(st.max_P0, st.P0);
     s.set_overburden_pressure(st.P0);
   };
 
@@ -101,7 +118,10 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
           st.sum_profile_phi[b] += prof.phi[b], st.sum_profile_vx[b] += prof.vx[b];
       }
     }
-    if (st.strain - st.window_start_strain < o.window_strain) continue;
+    if (st.strain - st.window_start_strain < o.window_strain) {
+      if (on_step) on_step(s, st);
+      continue;
+    }
 
     // A window is complete.
     const double wphi = st.window_samples ? st.window_phi_sum / double(st.window_samples) : 0;
@@ -163,12 +183,12 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
         if (ok) {
           st.converged = true;
           st.phase = EquilibratePhase::Done;
-          r.phi = m;
-          r.phi_stderr = se;
+          st.result_phi = m;
+          st.result_phi_stderr = se;
         } else if (st.verifications >= 4) {
           st.phase = EquilibratePhase::Done;
-          r.phi = m;
-          r.phi_stderr = se;
+          st.result_phi = m;
+          st.result_phi_stderr = se;
         } else {
           // Back to searching, from this verified point.
           st.controlled = true;
@@ -182,11 +202,13 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
     }
     if (st.windows >= o.max_windows && st.phase != EquilibratePhase::Done) {
       st.phase = EquilibratePhase::Done;
-      r.phi = wphi;
-      r.phi_stderr = INFINITY;
+      st.result_phi = wphi;
+      st.result_phi_stderr = INFINITY;
     }
-    if (on_window) on_window(s, st);
+    if (on_step) on_step(s, st);
   }
+  r.phi = st.result_phi;
+  r.phi_stderr = st.result_phi_stderr;
   r.converged = st.converged;
   r.controlled = st.controlled;
   r.P0 = st.P0;
@@ -217,6 +239,9 @@ void write_equilibrate_state(h5::File& f, const EquilibrateState& st) {
   f.set_attr(g, "controlled", std::int64_t(st.controlled));
   f.set_attr(g, "converged", std::int64_t(st.converged));
   f.set_attr(g, "verifications", std::int64_t(st.verifications));
+  f.set_attr(g, "result_phi", st.result_phi);
+  f.set_attr(g, "max_P0", st.max_P0);
+  f.set_attr(g, "result_phi_stderr", st.result_phi_stderr);
   f.set_attr(g, "best_phi", st.best_phi);
   f.set_attr(g, "best_P0", st.best_P0);
   f.set_attr(g, "verify_samples", st.verify_samples);
@@ -248,6 +273,9 @@ EquilibrateState read_equilibrate_state(const h5::File& f) {
   st.controlled = f.attr_int(g, "controlled") != 0;
   st.converged = f.attr_int(g, "converged") != 0;
   st.verifications = int(f.attr_int(g, "verifications"));
+  st.result_phi = f.attr_double(g, "result_phi");
+  st.max_P0 = f.attr_double(g, "max_P0");
+  st.result_phi_stderr = f.attr_double(g, "result_phi_stderr");
   st.best_phi = f.attr_double(g, "best_phi");
   st.best_P0 = f.attr_double(g, "best_P0");
   st.verify_samples = f.attr_int(g, "verify_samples");

@@ -56,6 +56,10 @@ struct EquilibrateState {
   bool controlled = true;
   bool converged = false;
   int verifications = 0;
+  // The result once the phase is Done (part of the state, so that a run resumed from a
+  // checkpoint written at its last step reports the same).
+  double result_phi = 0, result_phi_stderr = 0;
+  double max_P0 = 0;  // the largest P0 set so far (the invariant guard's overlap bound follows it)
   // Closest measured window to the target, for reporting when the range is not reached.
   double best_phi = 0, best_P0 = 0;
   // History, one entry per phi sample: time (s), h (m), phi, P0 (Pa).
@@ -87,10 +91,14 @@ namespace h5 { class File; }
 void write_equilibrate_state(h5::File& f, const EquilibrateState& st);
 EquilibrateState read_equilibrate_state(const h5::File& f);
 
-// Runs until done; `on_window` is called after every window (progress, checkpoints).
-// `after_step` runs after every step (the invariant checks).
+// Runs until done; `on_step` is called at the end of every step, once its samples and any
+// window it completes are accounted for (progress, checkpoints: the state is complete
+// there). `after_step` runs right after every integration step (the invariant checks).
 EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st,
-                                    const std::function<void(const System&, const EquilibrateState&)>& on_window = {},
+                                    const std::function<void(const System&, const EquilibrateState&)>& on_step = {},
                                     const std::function<void(const System&)>& after_step = {});
+
+// Throws a one-line Error naming the first option out of its range.
+void validate(const EquilibrateOptions& o);
 
 }  // namespace percola

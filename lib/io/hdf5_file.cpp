@@ -3,9 +3,13 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <utility>
+
+#include "io/atomic_file.hpp"
 
 namespace percola::h5 {
 namespace {
@@ -28,13 +32,22 @@ std::string parent_of(const std::string& name) {
 }  // namespace
 
 File File::create(const std::string& path) {
+  // The file is built in memory (HDF5's core driver, no backing store) and written once,
+  // by commit(), through write_file_atomically(): HDF5 itself never touches the disk, so
+  // a full disk or a kill cannot leave it half-closed.
   File f;
   f.path_ = path;
-  f.tmp_path_ = path + ".tmp." + std::to_string(::getpid());
-  f.id_ = H5Fcreate(f.tmp_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  f.tmp_path_ = io::temporary_path(path);
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  if (fapl < 0 || H5Pset_fapl_core(fapl, std::size_t(1) << 20, 0) < 0) {
+    if (fapl >= 0) H5Pclose(fapl);
+    throw Error("cannot set up the in-memory HDF5 file for " + path);
+  }
+  f.id_ = H5Fcreate(f.tmp_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+  H5Pclose(fapl);
   if (f.id_ < 0) {
     f.tmp_path_.clear();
-    throw Error("cannot create " + path + " (is the folder there and writable?)");
+    throw Error("cannot create the in-memory HDF5 file for " + path);
   }
   f.writable_ = true;
   return f;
@@ -74,25 +87,66 @@ void File::close() noexcept {
     H5Fclose(id_);
     id_ = -1;
   }
-  if (!tmp_path_.empty()) {
-    std::remove(tmp_path_.c_str());
-    tmp_path_.clear();
-  }
+  tmp_path_.clear();  // an uncommitted file lived only in memory
 }
 
 void File::commit() {
   if (!writable_ || tmp_path_.empty()) throw Error("commit() on a file not being created: " + path_);
-  if (H5Fflush(id_, H5F_SCOPE_GLOBAL) < 0) throw Error("cannot flush " + tmp_path_);
+  if (H5Fflush(id_, H5F_SCOPE_GLOBAL) < 0) throw Error("cannot flush the HDF5 image of " + path_);
+  const ssize_t size = H5Fget_file_image(id_, nullptr, 0);
+  if (size < 0) throw Error("cannot take the HDF5 image of " + path_);
+  std::string image(std::size_t(size), '\0');
+  if (H5Fget_file_image(id_, image.data(), image.size()) != size)
+    throw Error("cannot take the HDF5 image of " + path_);
   H5Fclose(id_);
   id_ = -1;
-  std::error_code ec;
-  std::filesystem::rename(tmp_path_, path_, ec);
-  if (ec) {
-    std::remove(tmp_path_.c_str());
-    tmp_path_.clear();
-    throw Error("cannot rename " + tmp_path_ + " to " + path_ + ": " + ec.message());
-  }
   tmp_path_.clear();
+  io::write_file_atomically(path_, image);
+}
+
+namespace {
+
+// FNV-1a, 64 bits.
+void fnv(std::uint64_t& h, const void* data, std::size_t n) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t k = 0; k < n; ++k) h = (h ^ p[k]) * 1099511628211ull;
+}
+
+herr_t collect_dataset(hid_t, const char* name, const H5O_info_t* info, void* out) {
+  if (info->type == H5O_TYPE_DATASET) static_cast<std::vector<std::string>*>(out)->push_back(name);
+  return 0;
+}
+
+}  // namespace
+
+std::string File::data_hash() const {
+  std::vector<std::string> names;
+  if (H5Ovisit2(id_, H5_INDEX_NAME, H5_ITER_INC, collect_dataset, &names, H5O_INFO_BASIC) < 0)
+    throw Error("cannot list the datasets of " + path_);
+  std::sort(names.begin(), names.end());
+  std::uint64_t h = 1469598103934665603ull;
+  for (const auto& name : names) {
+    fnv(h, name.data(), name.size() + 1);
+    const hid_t ds = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);
+    if (ds < 0) throw Error("cannot open " + name + " in " + path_);
+    const hid_t type = H5Dget_type(ds);
+    const hid_t native = H5Tget_native_type(type, H5T_DIR_ASCEND);
+    const hid_t space = H5Dget_space(ds);
+    const hsize_t n = hsize_t(H5Sget_simple_extent_npoints(space));
+    H5Sclose(space);
+    // Variable-length data (strings) are named, not read: percola's data are numbers.
+    const bool fixed = H5Tis_variable_str(native) <= 0 && H5Tget_class(native) != H5T_VLEN;
+    std::vector<unsigned char> buf(fixed ? std::size_t(n) * H5Tget_size(native) : 0);
+    const herr_t rc = buf.empty() ? 0 : H5Dread(ds, native, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data());
+    H5Tclose(native);
+    H5Tclose(type);
+    H5Dclose(ds);
+    if (rc < 0) throw Error("cannot read " + name + " in " + path_);
+    fnv(h, buf.data(), buf.size());
+  }
+  char text[24];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(h));
+  return text;
 }
 
 bool File::exists(const std::string& object) const {

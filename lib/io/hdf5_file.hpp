@@ -1,6 +1,7 @@
 #pragma once
 // A small RAII layer over the HDF5 C API: files, groups, datasets and attributes with
-// units, and atomic creation (write to "<path>.tmp.<pid>", rename on commit()).
+// units, and atomic creation: a created file is built in memory and written once by
+// commit() (io/atomic_file.hpp: temporary file, fsync, rename).
 // Every failure is a percola::Error with a one-line message; HDF5's own error stack
 // printing is switched off.
 #include <cstdint>
@@ -27,6 +28,9 @@ class File {
   ~File();
 
   void commit();
+  // A hash of every dataset's name and values (not of the file's bytes, which hold
+  // timestamps), as 16 hex digits: what a checkpoint records of its inputs.
+  std::string data_hash() const;
   const std::string& path() const { return path_; }
 
   // Groups are created on demand by the writers ("a/b/c" creates a and a/b).
@@ -75,7 +79,7 @@ class File {
 
   std::int64_t id_ = -1;  // hid_t
   std::string path_;      // final path
-  std::string tmp_path_;  // non-empty while an uncommitted created file exists
+  std::string tmp_path_;  // non-empty while an uncommitted created file exists (in memory)
   bool writable_ = false;
 };
 

@@ -15,12 +15,17 @@ class Progress {
 
   // `extra` is appended to the line (e.g. a running measurement).
   void update(std::uint64_t done, const std::string& extra = "") {
+    update_fraction(total_ ? double(done) / double(total_) : 1.0, extra);
+  }
+  // The same with the fraction done given by the stage's own measure of completion
+  // (settled fraction, windows, passes or simulated time, whichever ends the run).
+  void update_fraction(double frac, const std::string& extra = "") {
     if (!enabled_) return;
     const auto now = clock::now();
-    if (std::chrono::duration<double>(now - last_).count() < interval_ && done < total_) return;
+    if (std::chrono::duration<double>(now - last_).count() < interval_ && frac < 1) return;
     last_ = now;
     const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double frac = total_ ? double(done) / double(total_) : 1.0;
+    frac = frac > 1 ? 1 : (frac > 0 ? frac : 0);
     const double left = frac > 0 ? elapsed * (1 - frac) / frac : 0;
     std::fprintf(stderr, "%s: %5.1f%%  elapsed %s  left ~%s%s%s\n", label_.c_str(), 100 * frac,
                  format(elapsed).c_str(), format(left).c_str(), extra.empty() ? "" : "  ",

@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "io/json.hpp"
 #include "scene/scene.hpp"
+#include "stage/driver.hpp"
 #include "state/checkpoint.hpp"
 
 namespace percola::percolation {
@@ -51,7 +52,12 @@ void validate(const ShearOptions& o) {
   if (!finite(o.trap_window) || !(o.trap_window > 0)) throw Error("--trap-window must be positive");
   if (!finite(o.trap_fraction) || !(o.trap_fraction > 0)) throw Error("--trap-fraction must be positive");
   if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
-  if (o.batches < 2) throw Error("--batches must be at least 2");
+  if (o.batches < 2 || o.batches > 100000) throw Error("--batches must be from 2 to 100000");
+  if (o.max_time > 1e6) throw Error("--max-time must be at most 1e6 s");
+  if (o.sample_interval > 0 && o.max_time / o.sample_interval > 1e7)
+    throw Error("--sample-interval " + stage::number(o.sample_interval) + " s asks for more than 1e7 samples over --max-time " +
+                stage::number(o.max_time) + " s; choose a longer interval");
+  if (o.passes > 100000000) throw Error("--passes must be at most 1e8");
   if (o.threads < 1) throw Error("--threads must be at least 1");
 }
 
@@ -397,74 +403,32 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   return m;
 }
 
-void write_summary(h5::File& f, const ShearSummary& m) {
-  const std::string s = "/summary";
-  f.set_attr(s, "R", m.R);
-  f.set_attr(s, "d", m.d);
-  f.set_attr(s, "g", m.g);
-  f.set_attr(s, "gamma_dot", m.gamma_dot);
-  f.set_attr(s, "gamma_dot_star", m.gamma_dot_star);
-  f.set_attr(s, "v_p", m.v_p);
-  f.set_attr(s, "v_p_star", m.v_p_star);
-  f.set_attr(s, "v_p_stderr", m.v_p_stderr);
-  f.set_attr(s, "v_p_star_stderr", m.v_p_star_stderr);
-  f.set_attr(s, "v_rms", m.v_rms);
-  f.set_attr(s, "v_rms_star", m.v_rms_star);
-  f.set_attr(s, "v_rms_star_stderr", m.v_rms_star_stderr);
-  f.set_attr(s, "v_rms_bed", m.v_rms_bed);
-  f.set_attr(s, "v_rms_bed_star", m.v_rms_bed_star);
-  f.set_attr(s, "n_passes", m.n_passes);
-  f.set_attr(s, "mean_trap_time", m.mean_trap_time);
-  f.set_attr(s, "phi", m.phi);
-  f.set_attr(s, "P0", m.P0);
-  f.set_attr(s, "restitution_bed_fine", m.restitution_bed_fine);
-  f.set_attr(s, "fine_density", m.fine_density);
-  f.set_attr(s, "coupling", m.coupling);
-  f.set_attr(s, "max_overlap_ratio", m.max_overlap_ratio);
-  f.set_attr(s, "dt_bed", m.dt_bed);
-  f.set_attr(s, "dt_fine", m.dt_fine);
-  f.set_attr(s, "dt_fraction", m.dt_fraction);
-  f.set_attr(s, "kappa", m.kappa);
-  f.set_attr(s, "wall_seconds", m.wall_seconds);
-  f.set_attr(s, "SLURM_JOB_ID", m.slurm_job_id);
-  f.set_attr(s, "n_inserted", m.n_inserted);
-  f.set_attr(s, "n_never_reached_band", m.n_never_reached_band);
-  f.set_attr(s, "n_left_upward", m.n_left_upward);
-  f.set_attr(s, "n_escaped", m.n_escaped);
-  f.set_attr(s, "n_inside_at_end", m.n_inside_at_end);
-  f.set_attr(s, "n_trap_events", m.n_trap_events);
-  f.set_attr(s, "simulated_time", m.simulated_time);
-  f.set_attr(s, "max_fine_overlap_ratio", m.max_fine_overlap_ratio);
-  f.set_attr(s, "overlap_bound", m.overlap_bound);
-  f.set_attr(s, "units",
-             "d m, g m/s^2, gamma_dot 1/s, v_p v_p_stderr v_rms v_rms_bed m/s (v_p < 0 downward), "
-             "mean_trap_time s, P0 Pa, fine_density kg/m^3, dt_bed dt_fine s, wall_seconds s, "
-             "simulated_time s; *_star scaled by sqrt(d/g) or sqrt(g d) (v_p_star = -v_p/sqrt(g d)); "
-             "overlap ratios of the smaller radius (max_fine_overlap_ratio: tracer fines, NaN in two-way "
-             "where fines are in max_overlap_ratio)");
+// One record, written both as /summary and as the JSON line. Units: v_p < 0 is downward;
+// *_star are scaled by sqrt(d/g) or sqrt(g d) (v_p_star = -v_p/sqrt(g d)); overlap ratios
+// are of the smaller radius (max_fine_overlap_ratio: tracer fines, NaN in two-way, where
+// fines are in max_overlap_ratio).
+stage::Summary summary_record(const ShearSummary& m) {
+  stage::Summary r;
+  r.add("R", m.R).add("d", m.d, "m").add("g", m.g, "m/s^2").add("gamma_dot", m.gamma_dot, "1/s")
+      .add("gamma_dot_star", m.gamma_dot_star).add("v_p", m.v_p, "m/s").add("v_p_star", m.v_p_star)
+      .add("v_p_stderr", m.v_p_stderr, "m/s").add("v_p_star_stderr", m.v_p_star_stderr)
+      .add("v_rms", m.v_rms, "m/s").add("v_rms_star", m.v_rms_star).add("v_rms_star_stderr", m.v_rms_star_stderr)
+      .add("v_rms_bed", m.v_rms_bed, "m/s").add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
+      .add("mean_trap_time", m.mean_trap_time, "s").add("phi", m.phi).add("P0", m.P0, "Pa")
+      .add("restitution_bed_fine", m.restitution_bed_fine).add("fine_density", m.fine_density, "kg/m^3")
+      .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio).add("dt_bed", m.dt_bed, "s")
+      .add("dt_fine", m.dt_fine, "s").add("dt_fraction", m.dt_fraction).add("kappa", m.kappa)
+      .add("wall_seconds", m.wall_seconds, "s").add("SLURM_JOB_ID", m.slurm_job_id)
+      .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
+      .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped).add("n_inside_at_end", m.n_inside_at_end)
+      .add("n_trap_events", m.n_trap_events).add("simulated_time", m.simulated_time, "s")
+      .add("max_fine_overlap_ratio", m.max_fine_overlap_ratio).add("overlap_bound", m.overlap_bound);
+  return r;
 }
 
-std::string summary_json(const ShearSummary& m) {
-  io::JsonLine j;
-  j.add("stage", "shear")
-      .add("R", m.R).add("d", m.d).add("g", m.g).add("gamma_dot", m.gamma_dot)
-      .add("gamma_dot_star", m.gamma_dot_star).add("v_p", m.v_p).add("v_p_star", m.v_p_star)
-      .add("v_p_stderr", m.v_p_stderr).add("v_p_star_stderr", m.v_p_star_stderr)
-      .add("v_rms", m.v_rms).add("v_rms_star", m.v_rms_star)
-      .add("v_rms_star_stderr", m.v_rms_star_stderr).add("v_rms_bed", m.v_rms_bed)
-      .add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
-      .add("mean_trap_time", m.mean_trap_time).add("phi", m.phi).add("P0", m.P0)
-      .add("restitution_bed_fine", m.restitution_bed_fine).add("fine_density", m.fine_density)
-      .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio)
-      .add("dt_bed", m.dt_bed).add("dt_fine", m.dt_fine).add("dt_fraction", m.dt_fraction)
-      .add("kappa", m.kappa).add("wall_seconds", m.wall_seconds).add("SLURM_JOB_ID", m.slurm_job_id)
-      .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
-      .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped)
-      .add("n_inside_at_end", m.n_inside_at_end).add("n_trap_events", m.n_trap_events)
-      .add("simulated_time", m.simulated_time).add("max_fine_overlap_ratio", m.max_fine_overlap_ratio)
-      .add("overlap_bound", m.overlap_bound);
-  return j.str();
-}
+void write_summary(h5::File& f, const ShearSummary& m) { summary_record(m).write(f); }
+
+std::string summary_json(const ShearSummary& m) { return summary_record(m).json({{"stage", "shear"}}); }
 
 void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) const {
   write_state(f, s_);

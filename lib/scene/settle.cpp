@@ -17,6 +17,8 @@ bool settle(System& s, const SettleOptions& o, SettleState& state,
     if (s.particles.kind_of(k) == Kind::Bed) mass += s.particles.mass[k], ++n;
   const double unit = (n ? mass / double(n) : 1.0) * s.params.gravity * s.box.d;
   const double load = s.top.mass * s.params.gravity + s.top.applied_force;
+  // A state that is already settled (a checkpoint written at the final check) is done.
+  if (state.consecutive >= o.sustained_checks) return true;
   while (s.time < o.max_time) {
     s.step();
     if (after_step) after_step(s);

@@ -1,5 +1,6 @@
 #include "state/checkpoint.hpp"
 
+#include <cmath>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -256,7 +257,33 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   s.stats.neighbour_builds = std::uint64_t(f.attr_int("/neighbour", "builds"));
   s.stats.max_overlap_ratio = f.attr_double("/stats", "max_overlap_ratio");
   s.stats.last_max_overlap_ratio = f.attr_double("/stats", "last_max_overlap_ratio");
+  validate_state(s, f.path());
   return s;
+}
+
+void validate_state(const System& s, const std::string& source) {
+  auto bad = [&](std::size_t k, const std::string& what) {
+    throw Error(source + ": particle " + std::to_string(k) + " (id " + std::to_string(s.particles.id[k]) + ") " + what +
+                "; the file is damaged or was not written by a finished percola stage");
+  };
+  auto finite = [](double a, double b, double c) { return std::isfinite(a) && std::isfinite(b) && std::isfinite(c); };
+  if (!(s.box.Lx > 0 && s.box.Lz > 0 && s.box.d > 0) || !std::isfinite(s.box.Lx) || !std::isfinite(s.box.Lz))
+    throw Error(source + ": the box (Lx, Lz, d) is not positive and finite");
+  if (!std::isfinite(s.top.y) || !(s.top.y > s.box.y_bottom)) throw Error(source + ": the top wall is not above the bottom wall");
+  const auto& p = s.particles;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (!finite(p.x[k], p.y[k], p.z[k])) bad(k, "has a position that is not a finite number");
+    if (!finite(p.vx[k], p.vy[k], p.vz[k])) bad(k, "has a velocity that is not a finite number");
+    if (!finite(p.wx[k], p.wy[k], p.wz[k])) bad(k, "has an angular velocity that is not a finite number");
+    if (!(p.radius[k] > 0) || !std::isfinite(p.radius[k])) bad(k, "has a radius that is not positive");
+    if (!(p.mass[k] > 0) || !std::isfinite(p.mass[k])) bad(k, "has a mass that is not positive");
+    // Periodic in x and z (positions may lie up to a box length outside before wrapping);
+    // between the wall planes in y, up to a diameter for the wall particles behind them.
+    const double r = p.radius[k];
+    if (p.y[k] < s.box.y_bottom - 2 * r || p.y[k] > s.top.y + 2 * r) bad(k, "lies outside the gap between the walls");
+    if (std::fabs(p.x[k]) > 2 * s.box.Lx + 2 * r || std::fabs(p.z[k]) > 2 * s.box.Lz + 2 * r)
+      bad(k, "lies far outside the periodic box");
+  }
 }
 
 void write_checkpoint(const std::string& path, const System& s, const std::string& stage,

@@ -18,6 +18,10 @@ void write_state(h5::File& f, const System& s);
 // Errors (missing file, truncated, wrong stage, newer format) are one-line percola::Error.
 System read_state(const h5::File& f, const std::vector<std::string>& allowed_stages = {});
 
+// Refuses a state with a non-finite position or velocity, a radius or mass that is not
+// positive, or a particle outside the walls' gap (names `source` and the particle).
+void validate_state(const System& s, const std::string& source);
+
 // Convenience: a complete checkpoint file for `stage`.
 void write_checkpoint(const std::string& path, const System& s, const std::string& stage,
                       const std::string& config_text);
