@@ -1,6 +1,6 @@
 // percola-equilibrate: shears a bed at a given rate and finds the overburden pressure P0
-// that holds the band's volume fraction in the target range (docs/model.md, "Walls and
-// shear" and "Equilibration").
+// that holds the band's volume fraction in the target range (docs/model.md, "Scene and
+// walls" and "Equilibration").
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>

@@ -1,5 +1,5 @@
 // percola-prepare: builds and settles a bed between two rough walls (docs/model.md,
-// "Scene" and "Stages") and writes it as a checkpoint, or starts from a LIGGGHTS dump.
+// "Scene and walls" and "Stages and files") and writes it as a checkpoint, or starts from a LIGGGHTS dump.
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>

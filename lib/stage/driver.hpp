@@ -1,6 +1,6 @@
 #pragma once
 // The stage driver: what every percola stage executable shares, written once
-// (docs/model.md, "Stages"):
+// (docs/model.md, "Stages and files"):
 // - option parsing with one error path (`percola-<stage>: error: ...`, exit status 1),
 //   config files whose unknown keys are refused, and numeric options range-checked at
 //   declaration (validators below);

@@ -1,7 +1,7 @@
 #pragma once
 // The parts of the stage driver that integrate a System (prepare, equilibrate, shear):
 // the checkpoint cadence and the invariant guard with its diagnostic file
-// (docs/model.md, "Stages").
+// (docs/model.md, "Stages and files").
 #include <cmath>
 #include <string>
 
