@@ -62,17 +62,14 @@ int main(int argc, char** argv) {
     stg.claim_output(out, {in});
     validate(o);
     stg.record_input("in", in);
-    const std::string ckpt = stg.checkpoint_path();
     const auto t0 = std::chrono::steady_clock::now();
 
     System s;
     EquilibrateState st;
-    if (resume && std::filesystem::exists(ckpt)) {
-      const auto f = h5::File::open(ckpt);
-      stg.check_resume(f);
-      s = read_state(f, {"equilibrate-checkpoint"});
-      st = read_equilibrate_state(f);
-      stg.note("resuming from " + ckpt + " at strain " + stage::number(st.strain));
+    if (const auto f = stg.open_checkpoint(resume)) {
+      s = read_state(*f, {"equilibrate-checkpoint"});
+      st = read_equilibrate_state(*f);
+      stg.note("resuming from " + stg.checkpoint_path() + " at strain " + stage::number(st.strain));
     } else {
       s = read_checkpoint(in, {"prepare", "equilibrate"});
       if (dt_fraction > 0) s.set_timestep_fraction(dt_fraction);
@@ -115,11 +112,10 @@ int main(int argc, char** argv) {
                     phase_names[int(state.phase)], state.P0, state.phi.empty() ? 0.0 : state.phi.back());
       progress.update_fraction(state.phase == EquilibratePhase::Done ? 1.0 : std::min(frac, 0.99), extra);
       if (cadence.due(sys.time)) {
-        auto f = h5::File::create(ckpt);
-        stg.write_provenance(f, "equilibrate-checkpoint", true);
-        write_state(f, sys);
-        write_equilibrate_state(f, state);
-        f.commit();
+        stg.write_checkpoint([&](h5::File& f) {
+          write_state(f, sys);
+          write_equilibrate_state(f, state);
+        });
         cadence.written(sys.time);
       }
     }, watch);
@@ -152,24 +148,20 @@ int main(int argc, char** argv) {
         .add("strain", st.strain).add("dt", s.params.dt, "s").add("dt_fraction", s.params.dt_fraction)
         .add("wall_seconds", wall, "s").add("message", r.message);
 
-    auto f = h5::File::create(out);
-    stg.write_provenance(f, "equilibrate");
-    write_state(f, s);
-    f.write("/history/time", st.t, "s");
-    f.write("/history/h", st.h, "m");
-    f.write("/history/phi", st.phi, "1");
-    f.write("/history/P0", st.p0, "Pa");
-    f.write("/verification/window_phi", st.verify_window_phi, "1 (mean band phi of each window at fixed P0)");
-    f.set_attr("/verification", "window_strain", o.window_strain);
-    f.write("/profiles/y", prof.y, "m (above the bottom plane)");
-    f.write("/profiles/phi", prof.phi, "1");
-    f.write("/profiles/vx", prof.vx, "m/s");
-    std::vector<double> affine(kProfileBins);
-    for (int b = 0; b < kProfileBins; ++b) affine[b] = o.gamma_dot * prof.y[b];
-    f.write("/profiles/vx_affine", affine, "m/s (gamma_dot y)");
-    sum.write(f);
-    f.commit();
-    std::filesystem::remove(ckpt);
-    std::cout << sum.json({{"stage", "equilibrate"}}) << std::endl;
+    stg.write_output(sum, [&](h5::File& f) {
+      write_state(f, s);
+      f.write("/history/time", st.t, "s");
+      f.write("/history/h", st.h, "m");
+      f.write("/history/phi", st.phi, "1");
+      f.write("/history/P0", st.p0, "Pa");
+      f.write("/verification/window_phi", st.verify_window_phi, "1 (mean band phi of each window at fixed P0)");
+      f.set_attr("/verification", "window_strain", o.window_strain);
+      f.write("/profiles/y", prof.y, "m (above the bottom plane)");
+      f.write("/profiles/phi", prof.phi, "1");
+      f.write("/profiles/vx", prof.vx, "m/s");
+      std::vector<double> affine(kProfileBins);
+      for (int b = 0; b < kProfileBins; ++b) affine[b] = o.gamma_dot * prof.y[b];
+      f.write("/profiles/vx_affine", affine, "m/s (gamma_dot y)");
+    }, {{"stage", "equilibrate"}});
   });
 }

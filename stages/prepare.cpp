@@ -92,19 +92,16 @@ int main(int argc, char** argv) {
     c.material.set_all_density(density);
     c.integrator = parse_integrator(integrator);
     if (!dump.empty()) st.record_input("from-liggghts-dump", dump);
-    const std::string ckpt = st.checkpoint_path();
 
     System s;
     SettleState state;
-    if (resume && std::filesystem::exists(ckpt)) {
-      const auto f = h5::File::open(ckpt);
-      st.check_resume(f);
-      s = read_state(f, {"prepare-checkpoint"});
-      state.consecutive = f.attr_int("/stage_state", "consecutive");
-      state.kinetic_ratio = f.attr_double("/stage_state", "kinetic_ratio");
-      state.load_ratio = f.attr_double("/stage_state", "load_ratio");
+    if (const auto f = st.open_checkpoint(resume)) {
+      s = read_state(*f, {"prepare-checkpoint"});
+      state.consecutive = f->attr_int("/stage_state", "consecutive");
+      state.kinetic_ratio = f->attr_double("/stage_state", "kinetic_ratio");
+      state.load_ratio = f->attr_double("/stage_state", "load_ratio");
       s.params.threads = c.threads;
-      st.note("resuming from " + ckpt + " at t = " + stage::number(s.time) + " s");
+      st.note("resuming from " + st.checkpoint_path() + " at t = " + stage::number(s.time) + " s");
     } else if (!dump.empty()) {
       validate(c);
       s = read_liggghts_dump(dump, parse_type_kinds(type_kinds));
@@ -135,13 +132,12 @@ int main(int argc, char** argv) {
       std::snprintf(extra, sizeof extra, "t=%.3fs KE/(mgd)=%.2e load=%.2f", sys.time, ss.kinetic_ratio, ss.load_ratio);
       progress.update_fraction(settled_fraction(ke_first, ss.kinetic_ratio, so.kinetic_threshold, ss, so.sustained_checks), extra);
       if (cadence.due(sys.time)) {
-        auto f = h5::File::create(ckpt);
-        st.write_provenance(f, "prepare-checkpoint", true);
-        write_state(f, sys);
-        f.set_attr("/stage_state", "consecutive", ss.consecutive);
-        f.set_attr("/stage_state", "kinetic_ratio", ss.kinetic_ratio);
-        f.set_attr("/stage_state", "load_ratio", ss.load_ratio);
-        f.commit();
+        st.write_checkpoint([&](h5::File& f) {
+          write_state(f, sys);
+          f.set_attr("/stage_state", "consecutive", ss.consecutive);
+          f.set_attr("/stage_state", "kinetic_ratio", ss.kinetic_ratio);
+          f.set_attr("/stage_state", "load_ratio", ss.load_ratio);
+        });
         cadence.written(sys.time);
       }
     }, [&](const System& sys) { stage::after_step(guard, sys, st); });
@@ -158,12 +154,6 @@ int main(int argc, char** argv) {
         .add("P0", s.overburden_pressure(), "Pa").add("settle_time", s.time, "s")
         .add("kinetic_ratio", state.kinetic_ratio, "m g d").add("max_overlap_ratio", s.stats.max_overlap_ratio)
         .add("overlap_bound", guard.overlap_bound()).add("dt", s.params.dt, "s").add("dt_fraction", s.params.dt_fraction);
-    auto f = h5::File::create(out);
-    st.write_provenance(f, "prepare");
-    write_state(f, s);
-    sum.write(f);
-    f.commit();
-    std::filesystem::remove(ckpt);
-    std::cout << sum.json({{"stage", "prepare"}, {"out", out}}) << std::endl;
+    st.write_output(sum, [&](h5::File& f) { write_state(f, s); }, {{"stage", "prepare"}, {"out", out}});
   });
 }

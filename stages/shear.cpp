@@ -83,17 +83,14 @@ int main(int argc, char** argv) {
     if (app.count("--seed")) o.seed = seed;
     validate(o);
     stg.record_input("in", in);
-    const std::string ckpt = stg.checkpoint_path();
 
     std::optional<ShearRun> run;
-    if (resume && std::filesystem::exists(ckpt)) {
-      const auto f = h5::File::open(ckpt);
-      stg.check_resume(f);
-      run.emplace(ShearRun::from_checkpoint(f));
+    if (const auto f = stg.open_checkpoint(resume)) {
+      run.emplace(ShearRun::from_checkpoint(*f));
       run->check_resume_compatible(o);
       run->set_run_length(o.passes, o.max_time);
       run->set_threads(o.threads);
-      stg.note("resuming from " + ckpt + " at " + stage::number(run->elapsed()) + " s (" +
+      stg.note("resuming from " + stg.checkpoint_path() + " at " + stage::number(run->elapsed()) + " s (" +
                std::to_string(run->measurement().completed_passes()) + " passes)");
     } else {
       System bed = read_checkpoint(in, {"equilibrate", "prepare", "shear-checkpoint"});
@@ -117,10 +114,7 @@ int main(int argc, char** argv) {
         progress.update(std::uint64_t(1000 * run->progress()), extra);
       }
       if (cadence.due(run->elapsed())) {
-        auto f = h5::File::create(ckpt);
-        stg.write_provenance(f, "shear-checkpoint", true);
-        run->write_checkpoint(f, wall());
-        f.commit();
+        stg.write_checkpoint([&](h5::File& f) { run->write_checkpoint(f, wall()); });
         cadence.written(run->elapsed());
       }
     }
@@ -141,7 +135,7 @@ int main(int argc, char** argv) {
     stg.write_provenance(f, "shear");
     run->write_output(f, summary);
     f.commit();
-    std::filesystem::remove(ckpt);
+    std::filesystem::remove(stg.checkpoint_path());
     std::cout << summary_json(summary) << std::endl;
   });
 }

@@ -304,6 +304,33 @@ void Stage::check_resume(const h5::File& ckpt) const {
   }
 }
 
+std::optional<h5::File> Stage::open_checkpoint(bool resume) const {
+  const std::string ckpt = checkpoint_path();
+  if (!resume || !fs::exists(ckpt)) return std::nullopt;
+  auto f = h5::File::open(ckpt);
+  check_resume(f);
+  return f;
+}
+
+void Stage::write_checkpoint(const std::function<void(h5::File&)>& body) const {
+  auto f = h5::File::create(checkpoint_path());
+  write_provenance(f, name_ + "-checkpoint", true);
+  body(f);
+  f.commit();
+}
+
+void Stage::write_output(const Summary& summary, const std::function<void(h5::File&)>& body,
+                         const std::vector<std::pair<std::string, std::string>>& leading) const {
+  auto f = h5::File::create(out_);
+  write_provenance(f, name_);
+  body(f);
+  summary.write(f);
+  f.commit();
+  std::error_code ec;
+  fs::remove(checkpoint_path(), ec);
+  std::cout << summary.json(leading) << std::endl;
+}
+
 void Stage::note(const std::string& text) const {
   if (!quiet_) std::fprintf(stderr, "percola-%s: %s\n", name_.c_str(), text.c_str());
 }

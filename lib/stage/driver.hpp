@@ -100,6 +100,16 @@ class Stage {
   // recorded in checkpoints under `label`.
   void record_input(const std::string& label, const std::string& path);
 
+  // Resume-or-start: with `resume` and a checkpoint present, the checkpoint opened and
+  // checked against this run (check_resume); otherwise nothing (start afresh).
+  std::optional<h5::File> open_checkpoint(bool resume) const;
+  // Writes the checkpoint atomically: provenance (`<name>-checkpoint`), then `body`.
+  void write_checkpoint(const std::function<void(h5::File&)>& body) const;
+  // Writes the output atomically: provenance (`<name>`), `body`, the summary record; then
+  // removes the checkpoint and prints the summary's JSON line with `leading` keys first.
+  void write_output(const Summary& summary, const std::function<void(h5::File&)>& body,
+                    const std::vector<std::pair<std::string, std::string>>& leading = {}) const;
+
   // Every option with a value, in CLI11 config syntax (replayable with --config).
   std::string config() const;
   // The physics options' lines only.
