@@ -121,6 +121,12 @@ int main(int argc, char** argv) {
 
     ShearSummary summary = run->summary(wall());
     summary.overlap_bound = guard.overlap_bound();
+    auto f = h5::File::create(out);
+    stg.write_provenance(f, "shear");
+    run->write_output(f, summary);
+    f.commit();
+    std::filesystem::remove(stg.checkpoint_path());
+    // Warnings once the output is written (an error path prints its one line only).
     if (!std::isfinite(summary.v_p))
       std::fprintf(stderr, "percola-shear: warning: no fine entered the band, v_p is undefined (NaN)\n");
     const double fine_bound =
@@ -131,11 +137,6 @@ int main(int argc, char** argv) {
                    "fine contact's bound: %.3g) in closing throats: the tracer neglects their reaction on the bed; "
                    "compare with --coupling two-way at this R\n",
                    summary.max_fine_overlap_ratio, fine_bound);
-    auto f = h5::File::create(out);
-    stg.write_provenance(f, "shear");
-    run->write_output(f, summary);
-    f.commit();
-    std::filesystem::remove(stg.checkpoint_path());
     std::cout << summary_json(summary) << std::endl;
   });
 }
