@@ -163,9 +163,36 @@ def plain_throats(study):
     return [t for t in study.throats if t.triangulation == "delaunay"]
 
 
-def passing_probability_at(study, R):
-    """Mean P_p(R) over the plain-Delaunay throats files, its error (binomial and the spread
-    between files) and a note; or (None, reason)."""
+def throats_definition(t):
+    """The constriction definition a throats file's /P_p table follows ("tangent" or
+    "in-facet"); None for files written before the stage recorded it."""
+    d = t.file.summary.get("constriction")
+    return str(d) if d is not None else None
+
+
+def passing_probability_of(t, R, definition="tangent"):
+    """P_p(R) of one throats file under one constriction definition: the stage's
+    P_p_tangent_<R> / P_p_in_facet_<R> attribute, else its /P_p table where the table follows
+    that definition (a file that does not record its definition counts as tangent); None
+    when the file has no such number."""
+    prefix = "P_p_" + definition.replace("-", "_") + "_"
+    for key, value in t.file.summary.items():
+        if key.startswith(prefix):
+            try:
+                r = float(key[len(prefix):])
+            except ValueError:
+                continue
+            if same_value(r, R) and is_finite(as_float(value)):
+                return as_float(value)
+    table = throats_definition(t)
+    if table == definition or (table is None and definition == "tangent"):
+        return t.at(R)
+    return None
+
+
+def passing_probability_at(study, R, definition="tangent"):
+    """Mean P_p(R) over the plain-Delaunay throats files, under one constriction definition,
+    its error (binomial and the spread between files) and a note; or (None, reason)."""
     tables = plain_throats(study)
     if not study.throats:
         return None, "no throats-stage file"
@@ -177,11 +204,13 @@ def passing_probability_at(study, R):
     tables = slow or tables
     values, variances = [], []
     for t in tables:
-        p = t.at(R)
+        p = passing_probability_of(t, R, definition)
         if p is None:
             continue
         values.append(p)
         variances.append(p * (1 - p) / t.n_facets if t.n_facets > 0 else NAN)
+    if not values and any(t.at(R) is not None for t in tables):
+        return None, f"no {definition} P_p in the throats files"
     if not values:
         lo = min(t.R[0] for t in tables)
         hi = max(t.R[-1] for t in tables)
@@ -209,15 +238,22 @@ def comparisons(study, law_vrms):
     fit = study.fit
     no_fit = "no fit file" if fit is None else None
 
-    # P_p at R = 2 and R = 6 (plain Delaunay, phi = 0.58).
+    # P_p at R = 2 and R = 6 (plain Delaunay, phi = 0.58), with the tangent constriction (the
+    # literature's); the in-facet one beside it, where the throats files hold it.
     for R, pub in ((2, "0.17"), (6, "0.93")):
-        q = f"P_p(R = {R}) at phi = 0.58 (plain Delaunay)"
-        got, note = passing_probability_at(study, R)
+        q = f"P_p(R = {R}) at phi = 0.58 (plain Delaunay, tangent constriction)"
+        got, note = passing_probability_at(study, R, "tangent")
         if got is None:
             rows.append(Comparison(q, pub, "—", not_measured(note)))
         else:
             v, e = got
-            rows.append(Comparison(q, pub, fmt_pm(v, e) if e > 0 else fmt(v), verdict(v, e, float(pub), published_error(pub)), note))
+            other, _ = passing_probability_at(study, R, "in-facet")
+            value = fmt_pm(v, e) if e > 0 else fmt(v)
+            if other is not None:
+                value += f" (in-facet: {fmt_pm(other[0], other[1]) if other[1] > 0 else fmt(other[0])})"
+            if any(throats_definition(t) is None for t in plain_throats(study)):
+                note += "; a throats file without a recorded constriction definition is taken as tangent"
+            rows.append(Comparison(q, pub, value, verdict(v, e, float(pub), published_error(pub)), note))
 
     # Free sifting: R_t and P_p = 1 above 6.5.
     tables = plain_throats(study) or study.throats
@@ -225,15 +261,24 @@ def comparisons(study, law_vrms):
         rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", "—", not_measured("no throats-stage file")))
         rows.append(Comparison("P_p = 1 (free sifting) for R > 6.5", "1", "—", not_measured("no throats-stage file")))
     else:
-        rts = [t.file.num("R_t") for t in tables if is_finite(t.file.num("R_t"))]
+        # The practical threshold, the R at which P_p reaches 0.99 (tangent where recorded),
+        # beside R_t = d / the smallest open constriction, an extreme value.
+        def practical(t):
+            v = t.file.num("R_at_P_p_0.99_tangent")
+            return v if is_finite(v) else t.file.num("R_at_P_p_0.99")
+        rts = [practical(t) for t in tables if is_finite(practical(t))]
+        extremes = [t.file.num("R_t") for t in tables if is_finite(t.file.num("R_t"))]
         if rts:
             rt = float(np.mean(rts))
             err = float(np.std(rts, ddof=1) / math.sqrt(len(rts))) if len(rts) > 1 else 0.0
+            note = f"R at P_p = 0.99; {len(rts)} throats file(s)"
+            if extremes:
+                note += f"; d / smallest open constriction: {fmt(float(np.mean(extremes)), 3)}"
             rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", fmt_pm(rt, err) if err > 0 else fmt(rt, 3),
-                                   verdict(rt, err, 6.5, published_error("6.5")),
-                                   f"d / smallest open constriction; {len(rts)} throats file(s)"))
+                                   verdict(rt, err, 6.5, published_error("6.5")), note))
         else:
-            rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", "—", not_measured("R_t not recorded in the throats files")))
+            rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", "—",
+                                   not_measured("R at P_p = 0.99 not recorded in the throats files")))
         above = sorted({float(R) for t in tables for R in t.R if R > 6.5})
         if not above:
             rows.append(Comparison("P_p = 1 (free sifting) for R > 6.5", "1", "—",
@@ -587,11 +632,17 @@ def throats_section(study):
         src = os.path.basename(t.source) if t.source else "—"
         if bed is not None:
             src += f" (gd* = {fmt(bed.file.num('gamma_dot_star'), 3)}, phi = {fmt(bed.file.num('phi'), 3)})"
-        rows.append([os.path.basename(t.path), t.triangulation, t.n_facets, fmt(t.file.num("R_t"), 4),
+        rows.append([os.path.basename(t.path), t.triangulation, throats_definition(t) or "not recorded",
+                     fmt(t.file.num("fraction_centre_outside"), 3), t.n_facets, fmt(t.file.num("R_t"), 4),
                      fmt(t.file.num("R_at_P_p_0.5"), 4), fmt(t.file.num("R_at_P_p_0.9"), 4), fmt(t.file.num("R_at_P_p_0.99"), 4)]
                     + [fmt(t.at(R), 3) if t.at(R) is not None else "n/a" for R in Rs] + [src])
-    text.append("P_p(R): the fraction of facets whose constriction is wider than d/R; R_t = d / the smallest open constriction.\n")
-    text.append(table(["file", "triangulation", "facets", "R_t", "R at P_p = 0.5", "R at P_p = 0.9", "R at P_p = 0.99"]
+    text.append("P_p(R): the fraction of facets whose constriction is wider than d/R, under the file's constriction "
+                "definition (tangent: the circle externally tangent to the three sphere sections; in-facet: the "
+                "largest disc centred in the triangle); outside: the fraction of facets whose tangent centre lies "
+                "outside the triangle. R_t = d / the smallest open constriction; the practical threshold is the R "
+                "at P_p = 0.99.\n")
+    text.append(table(["file", "triangulation", "constriction", "outside", "facets", "R_t", "R at P_p = 0.5",
+                       "R at P_p = 0.9", "R at P_p = 0.99"]
                       + [f"P_p({number(R)})" for R in Rs] + ["bed"], rows))
     return "\n".join(text)
 

@@ -1,5 +1,6 @@
 // percola-throats: the pore throats (constriction diameters) of a bed checkpoint and
-// the passing fraction P_p(R) they imply (SPEC section 7). Read, triangulate, write.
+// the passing fraction P_p(R) they imply (docs/model.md, "Pore throats"). Read,
+// triangulate, write.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/error.hpp"
@@ -57,6 +59,7 @@ int main(int argc, char** argv) {
   std::string in, out;
   std::vector<std::string> ratio_text = {"2", "3", "4", "5", "6", "6.5", "7"};
   bool regular = false;
+  std::string constriction_text = "tangent";
   double band_low = 0.2, band_high = 0.8, histogram_top = 0;
   int bins = 50, threads = 1;
   app.add_option("--in", in, "Checkpoint to analyse (HDF5; any percola stage output)")->required();
@@ -67,6 +70,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--regular", regular,
                "Use the regular triangulation weighted by radius^2 (m^2) instead of plain Delaunay");
+  app.add_option("--constriction", constriction_text,
+                 "Constriction of a facet: 'tangent', the circle in the plane of the three centres "
+                 "externally tangent to the three sphere sections wherever its centre falls (the "
+                 "literature's), or 'in-facet', the largest disc centred inside the triangle; "
+                 "both are written, P_p and the thresholds follow this one")
+      ->check(CLI::IsMember({"tangent", "in-facet"}))
+      ->capture_default_str();
   app.add_option("--band-low", band_low,
                  "Bottom of the measurement band, as a fraction of the gap h between the wall "
                  "planes above the bottom plane (dimensionless)")
@@ -112,9 +122,14 @@ int main(int argc, char** argv) {
     options.triangulation = regular ? TriangulationKind::regular : TriangulationKind::delaunay;
     options.band_low = band_low;
     options.band_high = band_high;
+    options.constriction = constriction_definition_from_string(constriction_text);
+    const ConstrictionDefinition other = options.constriction == ConstrictionDefinition::tangent
+                                             ? ConstrictionDefinition::in_facet
+                                             : ConstrictionDefinition::tangent;
     std::cerr << "percola-throats: " << in << ": " << bed.size() << " particles, d = " << bed.d
               << " m; " << to_string(options.triangulation) << " triangulation, band "
-              << band_low << " h .. " << band_high << " h\n";
+              << band_low << " h .. " << band_high << " h; " << to_string(options.constriction)
+              << " constriction\n";
 
     const FacetCensus census = band_facets(bed, options);
     std::cerr << "percola-throats: " << census.facets.size() << " facets in the band from "
@@ -122,22 +137,45 @@ int main(int argc, char** argv) {
               << census.n_vertices << " vertices with images); left out: "
               << census.n_rejected_wall << " next to walls, " << census.n_rejected_hull
               << " on the hull\n";
+    const double n_counted = static_cast<double>(std::max<std::size_t>(census.facets.size(), 1));
+    const double fraction_centre_outside = static_cast<double>(census.n_centre_outside) / n_counted;
+    std::cerr << "percola-throats: tangent circle centred outside its triangle on "
+              << census.n_centre_outside << " facets (" << fraction_centre_outside
+              << "); tangent fell back to in-facet on " << census.n_tangent_fallback << "\n";
 
-    std::vector<double> diameter, diameter_over_d, centroid;
+    std::vector<double> diameter, diameter_over_d, centroid, diameter_tangent, diameter_in_facet;
+    std::vector<double> diameter_other;  // of the other definition
+    std::vector<std::int32_t> tangent_status;
     std::vector<std::uint64_t> facet_ids;
     for (const auto& f : census.facets) {
       diameter.push_back(f.diameter);
+      diameter_tangent.push_back(f.diameter_tangent);
+      diameter_in_facet.push_back(f.diameter_in_facet);
+      diameter_other.push_back(other == ConstrictionDefinition::tangent ? f.diameter_tangent
+                                                                        : f.diameter_in_facet);
+      tangent_status.push_back(f.tangent_fallback ? 2 : f.tangent_centre_outside ? 1 : 0);
       diameter_over_d.push_back(f.diameter / bed.d);
       centroid.insert(centroid.end(), f.centroid.begin(), f.centroid.end());
       for (auto p : f.particle) facet_ids.push_back(bed.id.empty() ? p : bed.id[p]);
     }
     const ThroatStatistics stats = throat_statistics(diameter, bed.d, ratios, bins, histogram_top);
+    const ThroatStatistics other_stats =
+        throat_statistics(diameter_other, bed.d, ratios, bins, histogram_top);
+    const ThroatStatistics& tangent_stats =
+        other == ConstrictionDefinition::tangent ? other_stats : stats;
+    const ThroatStatistics& in_facet_stats =
+        other == ConstrictionDefinition::in_facet ? other_stats : stats;
 
     auto file = h5::File::create(out);
     stg.write_provenance(file, "throats");
     // One row per counted facet, ordered by the facets' particle indices.
     file.write("/constrictions/diameter", diameter, "m");
     file.write("/constrictions/diameter_over_d", diameter_over_d, "1");
+    file.set_attr("/constrictions/diameter", "definition", to_string(options.constriction));
+    file.write("/constrictions/diameter_tangent", diameter_tangent, "m");
+    file.write("/constrictions/diameter_in_facet", diameter_in_facet, "m");
+    // 0: tangent centre inside the triangle, 1: outside, 2: tangent fell back to in-facet.
+    file.write("/constrictions/tangent_status", tangent_status, "1");
     file.write("/constrictions/particle_id", facet_ids, "1", {census.facets.size(), 3});
     file.write("/constrictions/centroid", centroid, "m", {census.facets.size(), 3});
     file.write("/histogram/edges_over_d", stats.histogram_edges_over_d, "1");
@@ -152,12 +190,27 @@ int main(int argc, char** argv) {
     file.set_attr("/summary", "R_at_P_p_0.9", stats.R_at_P_p_90);
     file.set_attr("/summary", "R_at_P_p_0.99", stats.R_at_P_p_99);
     file.set_attr("/summary", "R_t", stats.R_t);
+    file.set_attr("/summary", "R_t_description",
+                  "R_t: d / the smallest open constriction (an extreme value); the practical "
+                  "free-sifting threshold is R_at_P_p_0.99, the R at which P_p reaches 0.99");
+    file.set_attr("/summary", "constriction", to_string(options.constriction));
+    file.set_attr("/summary", "n_tangent_fallback", static_cast<std::int64_t>(census.n_tangent_fallback));
+    file.set_attr("/summary", "fraction_centre_outside", fraction_centre_outside);
+    file.set_attr("/summary", "R_at_P_p_0.99_tangent", tangent_stats.R_at_P_p_99);
+    file.set_attr("/summary", "R_at_P_p_0.99_in_facet", in_facet_stats.R_at_P_p_99);
+    file.set_attr("/summary", "R_t_tangent", tangent_stats.R_t);
+    file.set_attr("/summary", "R_t_in_facet", in_facet_stats.R_t);
     file.set_attr("/summary", "triangulation", kind);
     file.set_attr("/summary", "source", in);
     file.set_attr("/summary", "band_low", band_low);
     file.set_attr("/summary", "band_high", band_high);
     for (std::size_t i = 0; i < ratios.size(); ++i)
       file.set_attr("/summary", "P_p_" + ratio_keys[i], stats.P_p[i]);
+    // Both definitions from the same facets, whichever one P_p_<R> follows.
+    for (std::size_t i = 0; i < ratios.size(); ++i) {
+      file.set_attr("/summary", "P_p_tangent_" + ratio_keys[i], tangent_stats.P_p[i]);
+      file.set_attr("/summary", "P_p_in_facet_" + ratio_keys[i], in_facet_stats.P_p[i]);
+    }
     file.commit();
 
     std::ostringstream json;
@@ -166,10 +219,19 @@ int main(int argc, char** argv) {
          << ", \"R_at_P_p_0.9\": " << json_number(stats.R_at_P_p_90)
          << ", \"R_at_P_p_0.99\": " << json_number(stats.R_at_P_p_99)
          << ", \"R_t\": " << json_number(stats.R_t) << ", \"triangulation\": " << json_string(kind)
+         << ", \"constriction\": " << json_string(to_string(options.constriction))
+         << ", \"n_tangent_fallback\": " << census.n_tangent_fallback
+         << ", \"fraction_centre_outside\": " << json_number(fraction_centre_outside)
          << ", \"source\": " << json_string(in) << ", \"band_low\": " << json_number(band_low)
          << ", \"band_high\": " << json_number(band_high) << ", \"P_p\": {";
     for (std::size_t i = 0; i < ratios.size(); ++i)
       json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(stats.P_p[i]);
+    for (const auto& [name, s] : {std::pair<const char*, const ThroatStatistics*>{"tangent", &tangent_stats},
+                                  {"in_facet", &in_facet_stats}}) {
+      json << "}, \"P_p_" << name << "\": {";
+      for (std::size_t i = 0; i < ratios.size(); ++i)
+        json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(s->P_p[i]);
+    }
     json << "}}";
     std::cout << json.str() << std::endl;
   });

@@ -9,7 +9,7 @@
 
 namespace percola::throats {
 
-// Particle kinds of the checkpoint format (SPEC section 10).
+// Particle kinds of the checkpoint format.
 enum ParticleKind : std::int32_t { kBed = 0, kBottomWall = 1, kTopWall = 2, kFine = 3 };
 
 struct Bed {

@@ -4,7 +4,20 @@
 #include <cmath>
 #include <limits>
 
+#include "core/error.hpp"
+
 namespace percola::throats {
+
+std::string to_string(ConstrictionDefinition definition) {
+  return definition == ConstrictionDefinition::tangent ? "tangent" : "in-facet";
+}
+
+ConstrictionDefinition constriction_definition_from_string(const std::string& text) {
+  if (text == "tangent") return ConstrictionDefinition::tangent;
+  if (text == "in-facet") return ConstrictionDefinition::in_facet;
+  throw Error("constriction definition '" + text + "': expected tangent or in-facet");
+}
+
 namespace {
 
 struct Vec2 {
@@ -107,12 +120,14 @@ class PlanarFacet {
     consider(p_[i] + (std::clamp(s, 0.0, length) / length) * e);
   }
 
-  // Interior points with |p - c_k| = r_k + t for all k (the Apollonius problem, circles
-  // externally tangent to all three). Subtracting the k = 0 equation from the others
-  // gives p = A + B t; substituting into |p|^2 = (r_0 + t)^2 gives a quadratic in t.
-  void consider_apollonius_points() {
+  // Circles externally tangent to all three: |p - c_k| = r_k + t for all k (the
+  // Apollonius problem). Subtracting the k = 0 equation from the others gives p = A + B t;
+  // substituting into |p|^2 = (r_0 + t)^2 gives a quadratic in t. Its roots with
+  // r_k + t < 0 for some k are circles enclosing (not touching from outside) a section;
+  // they are returned too, and the callers keep t > 0. Returns the number of solutions.
+  int apollonius_solutions(Vec2 centre[2], double radius[2]) const {
     const double det = 4 * (p_[1].x * p_[2].y - p_[1].y * p_[2].x);
-    if (det == 0 || !std::isfinite(det)) return;
+    if (det == 0 || !std::isfinite(det)) return 0;
     // Rows: 2 p.c_k = |c_k|^2 - r_k^2 + r_0^2 - 2 t (r_k - r_0), k = 1, 2.
     double rhs_const[2], rhs_t[2];
     for (int k = 1; k <= 2; ++k) {
@@ -128,11 +143,23 @@ class PlanarFacet {
     const Vec2 B = solve(rhs_t);
     double roots[2];
     const int n = quadratic_roots(dot(B, B) - 1, dot(A, B) - r_[0], dot(A, A) - r_[0] * r_[0], roots);
-    for (int m = 0; m < n; ++m) {
-      if (!std::isfinite(roots[m])) continue;
-      const Vec2 p = A + roots[m] * B;
-      if (inside(p)) consider(p);
+    int m = 0;
+    for (int k = 0; k < n; ++k) {
+      if (!std::isfinite(roots[k])) continue;
+      centre[m] = A + roots[k] * B;
+      radius[m] = roots[k];
+      ++m;
     }
+    return m;
+  }
+
+  // Interior Apollonius points: candidates of the in-facet maximisation.
+  void consider_apollonius_points() {
+    Vec2 centre[2];
+    double radius[2];
+    const int n = apollonius_solutions(centre, radius);
+    for (int m = 0; m < n; ++m)
+      if (inside(centre[m])) consider(centre[m]);
   }
 
   ConstrictionDisc solve() {
@@ -145,13 +172,53 @@ class PlanarFacet {
       consider_edge_crossing(j, i, k);
     }
     consider_apollonius_points();
-    const Vec3 c = {origin_[0] + best_.x * e1_[0] + best_.y * e2_[0],
-                    origin_[1] + best_.x * e1_[1] + best_.y * e2_[1],
-                    origin_[2] + best_.x * e1_[2] + best_.y * e2_[2]};
-    return {best_value_, c};
+    return {best_value_, to_space(best_)};
+  }
+
+  // The tangent definition, given this facet's in-facet disc (the fallback).
+  ConstrictionDisc solve_tangent(const ConstrictionDisc& in_facet) const {
+    // A closed facet stays closed: no passage through the triangle.
+    if (!(in_facet.clearance > 0)) return in_facet;
+    Vec2 centre[2];
+    double radius[2];
+    const int n = apollonius_solutions(centre, radius);
+    int chosen = -1;
+    bool chosen_inside = false;
+    for (int m = 0; m < n; ++m) {
+      if (!(radius[m] > 0)) continue;
+      const bool in = inside(centre[m]);
+      // The inner circle: a centre in the triangle first, then the smaller radius.
+      if (chosen < 0 || (in && !chosen_inside) || (in == chosen_inside && radius[m] < radius[chosen])) {
+        chosen = m;
+        chosen_inside = in;
+      }
+    }
+    if (chosen < 0 || !(radius[chosen] <= circumradius()) || !(radius[chosen] <= longest_edge())) {
+      ConstrictionDisc out = in_facet;
+      out.tangent_fallback = true;
+      return out;
+    }
+    ConstrictionDisc out{radius[chosen], to_space(centre[chosen])};
+    out.centre_outside = !chosen_inside;
+    return out;
   }
 
  private:
+  Vec3 to_space(Vec2 p) const {
+    return {origin_[0] + p.x * e1_[0] + p.y * e2_[0], origin_[1] + p.x * e1_[1] + p.y * e2_[1],
+            origin_[2] + p.x * e1_[2] + p.y * e2_[2]};
+  }
+
+  // p_[1] lies on the x axis and the first edge is the longest (see the constructor).
+  double longest_edge() const { return p_[1].x; }
+
+  // abc / (4 area); +inf for collinear centres.
+  double circumradius() const {
+    const double area2 = p_[1].x * p_[2].y;  // twice the area
+    if (!(area2 > 0)) return std::numeric_limits<double>::infinity();
+    return p_[1].x * norm(p_[2]) * norm(p_[2] - p_[1]) / (2 * area2);
+  }
+
   // Closed triangle, with a rounding allowance: an Apollonius point on an edge (the
   // octahedron-cutting facet of FCC has its circumcentre on the hypotenuse) counts.
   bool inside(Vec2 p) const {
@@ -172,14 +239,32 @@ class PlanarFacet {
 
 }  // namespace
 
-ConstrictionDisc constriction_disc(const Sphere& a, const Sphere& b, const Sphere& c) {
+ConstrictionDisc in_facet_disc(const Sphere& a, const Sphere& b, const Sphere& c) {
   PlanarFacet facet(a, b, c);
   return facet.solve();
 }
 
-double constriction_diameter(const Sphere& a, const Sphere& b, const Sphere& c) {
-  const double clearance = constriction_disc(a, b, c).clearance;
-  return clearance > 0 ? 2 * clearance : 0.0;
+ConstrictionDisc tangent_disc(const Sphere& a, const Sphere& b, const Sphere& c) {
+  return constriction_discs(a, b, c).tangent;
+}
+
+ConstrictionPair constriction_discs(const Sphere& a, const Sphere& b, const Sphere& c) {
+  PlanarFacet facet(a, b, c);
+  ConstrictionPair out;
+  out.in_facet = facet.solve();
+  out.tangent = facet.solve_tangent(out.in_facet);
+  return out;
+}
+
+ConstrictionDisc constriction_disc(const Sphere& a, const Sphere& b, const Sphere& c,
+                                   ConstrictionDefinition definition) {
+  return definition == ConstrictionDefinition::tangent ? tangent_disc(a, b, c)
+                                                       : in_facet_disc(a, b, c);
+}
+
+double constriction_diameter(const Sphere& a, const Sphere& b, const Sphere& c,
+                             ConstrictionDefinition definition) {
+  return diameter_of(constriction_disc(a, b, c, definition));
 }
 
 }  // namespace percola::throats

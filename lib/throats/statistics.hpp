@@ -1,7 +1,8 @@
 #pragma once
 // What the constriction diameters of a bed say about a fine of size ratio R = d / d_f
-// (SPEC section 7): the passing fraction P_p(R), its quantiles in R, the histogram, and
-// the trapping threshold R_t.
+// (docs/model.md, "Pore throats"): the passing fraction P_p(R), its quantiles in R, the
+// histogram, and the two thresholds: R_t = d / the smallest open constriction (an extreme
+// value, growing with the sample) and the practical one, the R at P_p = 0.99.
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -16,7 +17,7 @@ struct ThroatStatistics {
   std::vector<double> R;                         // size ratios asked for
   std::vector<double> P_p;                       // P_p(R) for each of them
   // Smallest R at which P_p(R) reaches 0.5, 0.9, 0.99; +inf when never (too many closed
-  // facets).
+  // facets). R_at_P_p_99 is the practical free-sifting threshold.
   double R_at_P_p_50 = std::numeric_limits<double>::infinity();
   double R_at_P_p_90 = std::numeric_limits<double>::infinity();
   double R_at_P_p_99 = std::numeric_limits<double>::infinity();

@@ -187,6 +187,8 @@ class PeriodicBed {
     return cx - reach >= lo && cx + reach <= hi_x && cz - reach >= lo && cz + reach <= hi_z;
   }
 
+  ConstrictionDefinition constriction() const { return options_.constriction; }
+
   double band_low_y() const {
     return bed_.y_bottom + options_.band_low * (bed_.y_top - bed_.y_bottom);
   }
@@ -271,16 +273,18 @@ bool census_of(const PeriodicBed& bed, FacetCensus& out) {
   for (auto f = tr.finite_facets_begin(); f != tr.finite_facets_end(); ++f) {
     const auto cell = f->first;
     const int i = f->second;
-    const std::array<ImageIndex, 3> v = {cell->vertex((i + 1) & 3)->info(),
-                                         cell->vertex((i + 2) & 3)->info(),
-                                         cell->vertex((i + 3) & 3)->info()};
-    // Canonical copy: the smallest vertex by (particle, shift) must be a primary copy.
+    std::array<ImageIndex, 3> v = {cell->vertex((i + 1) & 3)->info(),
+                                   cell->vertex((i + 2) & 3)->info(),
+                                   cell->vertex((i + 3) & 3)->info()};
+    // Vertices in (particle, shift) order, so that the geometry below is computed with
+    // the same operands, to the last bit, whatever CGAL's traversal order.
     auto order_key = [&](ImageIndex k) {
       return std::make_tuple(bed.particle(k), bed.image(k).sx, bed.image(k).sz);
     };
-    const ImageIndex smallest = *std::min_element(
-        v.begin(), v.end(), [&](ImageIndex a, ImageIndex b) { return order_key(a) < order_key(b); });
-    if (bed.image(smallest).sx != 0 || bed.image(smallest).sz != 0) continue;
+    std::sort(v.begin(), v.end(),
+              [&](ImageIndex a, ImageIndex b) { return order_key(a) < order_key(b); });
+    // Canonical copy: the smallest vertex by (particle, shift) must be a primary copy.
+    if (bed.image(v[0]).sx != 0 || bed.image(v[0]).sz != 0) continue;
 
     Vec3 centroid = {0, 0, 0};
     std::array<Sphere, 3> spheres;
@@ -310,7 +314,13 @@ bool census_of(const PeriodicBed& bed, FacetCensus& out) {
       facet.image[k] = {bed.image(v[k]).sx, bed.image(v[k]).sz};
     }
     facet.centroid = centroid;
-    facet.diameter = constriction_diameter(spheres[0], spheres[1], spheres[2]);
+    const ConstrictionPair discs = constriction_discs(spheres[0], spheres[1], spheres[2]);
+    facet.diameter_tangent = diameter_of(discs.tangent);
+    facet.diameter_in_facet = diameter_of(discs.in_facet);
+    facet.tangent_fallback = discs.tangent.tangent_fallback;
+    facet.tangent_centre_outside = discs.tangent.centre_outside;
+    facet.diameter = bed.constriction() == ConstrictionDefinition::tangent ? facet.diameter_tangent
+                                                                          : facet.diameter_in_facet;
     out.facets.push_back(facet);
   }
   return true;
@@ -340,6 +350,11 @@ FacetCensus band_facets(const Bed& bed, const ThroatOptions& options) {
     if (closed) break;
   }
   out.image_margin = periodic.margin();
+  out.constriction = options.constriction;
+  for (const auto& f : out.facets) {
+    out.n_tangent_fallback += f.tangent_fallback;
+    out.n_centre_outside += f.tangent_centre_outside;
+  }
   // Canonical vertex order inside a facet and facets ordered by their particles: the
   // output does not depend on CGAL's traversal order.
   for (auto& f : out.facets) {

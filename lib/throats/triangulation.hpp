@@ -1,7 +1,7 @@
 #pragma once
 // The pore throats of a bed: the facets of the Delaunay (or regular) triangulation of
-// the bed-particle centres, periodic in x and z, inside the measurement band (SPEC
-// section 7). The CGAL code lives in triangulation.cpp only.
+// the bed-particle centres, periodic in x and z, inside the measurement band
+// (docs/model.md, "Pore throats"). The CGAL code lives in triangulation.cpp only.
 //
 // Rules (also in the README):
 // - Vertices: bed particles (kind 0) and wall particles (kinds 1, 2); fines (kind 3)
@@ -35,13 +35,19 @@ struct ThroatOptions {
   double band_low = 0.2;   // band bottom, fraction of h = y_top - y_bottom above y_bottom
   double band_high = 0.8;  // band top, same units
   double image_margin_over_d = 3.0;  // initial image margin in units of d (grown as needed)
+  // Which constriction `ThroatFacet::diameter` holds (both are computed for every facet).
+  ConstrictionDefinition constriction = ConstrictionDefinition::tangent;
 };
 
 struct ThroatFacet {
   std::array<std::size_t, 3> particle;  // indices into the Bed arrays
   std::array<std::array<int, 2>, 3> image;  // (x, z) image shift of each vertex, in Lx, Lz
   Vec3 centroid;                        // mean of the three (image) centres, m
-  double diameter;                      // constriction diameter, m
+  double diameter;                      // constriction diameter, m, of options.constriction
+  double diameter_tangent;              // tangent-circle diameter (in-facet where it fell back), m
+  double diameter_in_facet;             // in-facet disc diameter, m
+  bool tangent_fallback;                // the tangent definition fell back to in-facet
+  bool tangent_centre_outside;          // the tangent circle's centre lies outside the triangle
 };
 
 struct FacetCensus {
@@ -52,6 +58,9 @@ struct FacetCensus {
   std::size_t n_rejected_wall = 0;  // band facets of cells that touch a wall particle
   std::size_t n_rejected_hull = 0;  // band facets on the convex hull of the bed
   double image_margin = 0;          // margin finally used, m
+  ConstrictionDefinition constriction = ConstrictionDefinition::tangent;  // of `diameter`
+  std::size_t n_tangent_fallback = 0;  // counted facets whose tangent value fell back
+  std::size_t n_centre_outside = 0;    // counted facets whose tangent centre is outside
 };
 
 // Throws percola::Error for input that cannot be triangulated (see above).

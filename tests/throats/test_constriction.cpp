@@ -1,5 +1,6 @@
-// The constriction of one facet against numbers fixed by geometry, and against an
-// independent numerical maximisation over random facets.
+// The constriction of one facet, under both definitions (tangent circle, in-facet disc),
+// against numbers fixed by geometry, and against an independent numerical maximisation
+// over random facets.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,6 +13,9 @@
 
 namespace percola::throats {
 namespace {
+
+constexpr ConstrictionDefinition kBoth[] = {ConstrictionDefinition::tangent,
+                                            ConstrictionDefinition::in_facet};
 
 // A proper rotation (from a random unit quaternion) and a translation: the answer
 // must not depend on where in space, or how oriented, the facet is.
@@ -55,7 +59,12 @@ TEST(ThroatsConstriction, TouchingEqualSpheresGiveTwoOverRootThreeMinusOne) {
     const RigidMotion move(rng, trial == 0 ? 0.0 : 0.1);  // up to 20 d away from the origin
     auto s = touching_spheres(d / 2, d / 2, d / 2);
     for (auto& sphere : s) sphere.centre = move(sphere.centre);
-    EXPECT_NEAR(constriction_diameter(s[0], s[1], s[2]), expected, 1e-12 * expected);
+    for (auto def : kBoth)
+      EXPECT_NEAR(constriction_diameter(s[0], s[1], s[2], def), expected, 1e-12 * expected)
+          << to_string(def);
+    const auto tangent = tangent_disc(s[0], s[1], s[2]);
+    EXPECT_FALSE(tangent.tangent_fallback);
+    EXPECT_FALSE(tangent.centre_outside);
   }
 }
 
@@ -71,11 +80,17 @@ TEST(ThroatsConstriction, TouchingUnequalSpheresGiveTheInnerSoddyCircle) {
     const RigidMotion move(rng, 10 * r[0]);
     auto s = touching_spheres(r[0], r[1], r[2]);
     for (auto& sphere : s) sphere.centre = move(sphere.centre);
-    EXPECT_NEAR(constriction_diameter(s[0], s[1], s[2]), expected, 1e-12 * expected)
-        << "radii " << r[0] << " " << r[1] << " " << r[2];
-    // The vertex order must not matter.
-    EXPECT_NEAR(constriction_diameter(s[2], s[0], s[1]), expected, 1e-12 * expected);
-    EXPECT_NEAR(constriction_diameter(s[1], s[0], s[2]), expected, 1e-12 * expected);
+    for (auto def : kBoth) {
+      EXPECT_NEAR(constriction_diameter(s[0], s[1], s[2], def), expected, 1e-12 * expected)
+          << to_string(def) << ", radii " << r[0] << " " << r[1] << " " << r[2];
+      // The vertex order must not matter.
+      EXPECT_NEAR(constriction_diameter(s[2], s[0], s[1], def), expected, 1e-12 * expected);
+      EXPECT_NEAR(constriction_diameter(s[1], s[0], s[2], def), expected, 1e-12 * expected);
+    }
+    // The tangent circle of touching spheres is the inner Soddy circle, centred inside.
+    const auto tangent = tangent_disc(s[0], s[1], s[2]);
+    EXPECT_FALSE(tangent.tangent_fallback);
+    EXPECT_FALSE(tangent.centre_outside);
   }
 }
 
@@ -85,25 +100,112 @@ TEST(ThroatsConstriction, OverlapShrinksTheThroatAndClosesIt) {
   for (double s : {1.0, 0.98, 0.95, 0.9}) {
     const Sphere a{{0, 0, 0}, d / 2}, b{{s, 0, 0}, d / 2}, c{{s / 2, s * std::sqrt(3.0) / 2, 0}, d / 2};
     const double expected = 2 * (s / std::sqrt(3.0) - d / 2);
-    EXPECT_NEAR(constriction_diameter(a, b, c), expected, 1e-13) << "s = " << s;
+    for (auto def : kBoth)
+      EXPECT_NEAR(constriction_diameter(a, b, c, def), expected, 1e-13) << "s = " << s;
   }
   // s < sqrt(3) d / 2: the three overlaps cover the triangle; the facet is closed.
   const double s = 0.85;
   const Sphere a{{0, 0, 0}, 0.5}, b{{s, 0, 0}, 0.5}, c{{s / 2, s * std::sqrt(3.0) / 2, 0}, 0.5};
-  EXPECT_EQ(constriction_diameter(a, b, c), 0.0);
-  EXPECT_LT(constriction_disc(a, b, c).clearance, 0.0);
+  for (auto def : kBoth) {
+    EXPECT_EQ(constriction_diameter(a, b, c, def), 0.0) << to_string(def);
+    EXPECT_LT(constriction_disc(a, b, c, def).clearance, 0.0);
+  }
+  // Closed under both definitions, and not a fallback of the tangent one.
+  EXPECT_FALSE(tangent_disc(a, b, c).tangent_fallback);
 }
 
 TEST(ThroatsConstriction, ObtuseFacetHasItsThroatOnAnEdge) {
   // A(0,0) and B(2,0) of radius 1/2, a small sphere C(1, 0.3) of radius 0.05: the widest
-  // disc sits on AB where |p - A| - 1/2 = |p - C| - 0.05, i.e. s - 0.45 = sqrt((s-1)^2 +
-  // 0.09), s = 0.8875 / 1.1 (or its mirror image), clearance s - 1/2.
+  // disc centred in the triangle sits on AB where |p - A| - 1/2 = |p - C| - 0.05, i.e.
+  // s - 0.45 = sqrt((s-1)^2 + 0.09), s = 0.8875 / 1.1 (or its mirror image), clearance
+  // s - 1/2.
   const Sphere a{{0, 0, 0}, 0.5}, b{{2, 0, 0}, 0.5}, c{{1, 0.3, 0}, 0.05};
-  const auto disc = constriction_disc(a, b, c);
+  const auto disc = in_facet_disc(a, b, c);
   const double s = 0.8875 / 1.1;
   EXPECT_NEAR(disc.clearance, s - 0.5, 1e-14);
   EXPECT_NEAR(disc.centre[1], 0.0, 1e-14);
   EXPECT_NEAR(std::min(disc.centre[0], 2 - disc.centre[0]), s, 1e-13);
+  // The tangent circle is centred on the symmetry axis x = 1 below AB, at (1, y) with
+  // sqrt(1 + y^2) = 1/2 + t and 0.3 - y = 0.05 + t: 1 + (1/4 - t)^2 = (1/2 + t)^2, so
+  // t = 13/24 and y = 1/4 - t = -7/24, outside the triangle.
+  const auto tangent = tangent_disc(a, b, c);
+  EXPECT_NEAR(tangent.clearance, 13.0 / 24, 1e-12 * 13 / 24);
+  EXPECT_NEAR(tangent.centre[0], 1.0, 1e-12);
+  EXPECT_NEAR(tangent.centre[1], -7.0 / 24, 1e-12);
+  EXPECT_NEAR(tangent.centre[2], 0.0, 1e-12);
+  EXPECT_TRUE(tangent.centre_outside);
+  EXPECT_FALSE(tangent.tangent_fallback);
+  EXPECT_NEAR(constriction_diameter(a, b, c, ConstrictionDefinition::tangent), 13.0 / 12, 1e-12);
+  EXPECT_NEAR(constriction_diameter(a, b, c, ConstrictionDefinition::in_facet), 2 * (s - 0.5), 1e-12);
+}
+
+TEST(ThroatsConstriction, ObtuseFacetOfEqualSpheresDiffersAsTheGeometrySays) {
+  // Equal spheres r = 1/2 at A(0,0), B(4,0), C(1,1); the angle at C is obtuse
+  // (CA.CB = -2). The circumcentre is O(2,-1) (|OA|^2 = |OC|^2 = 5), outside the triangle.
+  // Tangent: equal radii put the tangent centre at O, radius sqrt(5) - 1/2.
+  // In-facet: the farthest point of the triangle from its vertices is on the longest edge
+  // AB where a perpendicular bisector of a short edge crosses it: equidistant from A and C
+  // at (1, 0), distance 1; from B and C at (4 - 5/3, 0) = (7/3, 0), distance |BC|^2 /
+  // (2 (4 - 1)) = 10/6 = 5/3 (and 7/3 from A). Radius 5/3 - 1/2 = 7/6.
+  const double r = 0.5;
+  const double tangent_radius = std::sqrt(5.0) - r, in_facet_radius = 7.0 / 6;
+  std::mt19937_64 rng(3);
+  for (int trial = 0; trial < 10; ++trial) {
+    const RigidMotion move(rng, trial == 0 ? 0.0 : 3.0);
+    const Sphere a{move({0, 0, 0}), r}, b{move({4, 0, 0}), r}, c{move({1, 1, 0}), r};
+    const auto pair = constriction_discs(a, b, c);
+    EXPECT_NEAR(pair.tangent.clearance, tangent_radius, 1e-12 * tangent_radius);
+    EXPECT_NEAR(pair.in_facet.clearance, in_facet_radius, 1e-12 * in_facet_radius);
+    EXPECT_TRUE(pair.tangent.centre_outside);
+    EXPECT_FALSE(pair.tangent.tangent_fallback);
+    const Vec3 o = move({2, -1, 0}), q = move({7.0 / 3, 0, 0});
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(pair.tangent.centre[i], o[i], 1e-12 * 4);
+      EXPECT_NEAR(pair.in_facet.centre[i], q[i], 1e-12 * 4);
+    }
+    EXPECT_NEAR(constriction_diameter(c, a, b, ConstrictionDefinition::tangent), 2 * tangent_radius,
+                2e-12 * tangent_radius);
+    EXPECT_NEAR(constriction_diameter(b, c, a, ConstrictionDefinition::in_facet), 2 * in_facet_radius,
+                2e-12 * in_facet_radius);
+  }
+}
+
+TEST(ThroatsConstriction, CollinearAndNearlyCollinearFacetsFallBackToInFacet) {
+  // Collinear centres: no tangent circle at all (the Apollonius problem is degenerate).
+  {
+    const Sphere a{{0, 0, 0}, 0.4}, b{{1, 0, 0}, 0.4}, c{{2.5, 0, 0}, 0.4};
+    const auto pair = constriction_discs(a, b, c);
+    EXPECT_TRUE(pair.tangent.tangent_fallback);
+    EXPECT_FALSE(pair.tangent.centre_outside);
+    // The widest disc on the segment sits in the gap between b and c: (1.5 - 0.8) / 2.
+    EXPECT_NEAR(pair.in_facet.clearance, 0.35, 1e-14);
+    EXPECT_EQ(pair.tangent.clearance, pair.in_facet.clearance);
+  }
+  // Nearly collinear equal spheres: A(0,0), B(2.2,0), C(1.1,0.1), r = 1/2. The tangent
+  // circle is the circumcircle shrunk by r: circumradius |AC|^2 |AB| / (4 area) =
+  // 1.22 * 2.2 / 0.44 = 6.1, t = 5.6, wider than the longest edge 2.2: rule (c).
+  {
+    const Sphere a{{0, 0, 0}, 0.5}, b{{2.2, 0, 0}, 0.5}, c{{1.1, 0.1, 0}, 0.5};
+    const auto pair = constriction_discs(a, b, c);
+    EXPECT_TRUE(pair.tangent.tangent_fallback);
+    EXPECT_EQ(pair.tangent.clearance, pair.in_facet.clearance);
+    EXPECT_EQ(constriction_diameter(a, b, c, ConstrictionDefinition::tangent),
+              constriction_diameter(a, b, c, ConstrictionDefinition::in_facet));
+    EXPECT_GT(pair.in_facet.clearance, 0.0);
+    EXPECT_LT(pair.in_facet.clearance, 0.1);
+  }
+  // Just inside the bound: two edges of one diameter at 150 deg, touching spheres of
+  // diameter 1: circumradius 1 / (2 cos 75 deg) = 1.93, t = 1.43 < longest edge 1.93.
+  {
+    const double half = 75.0 * M_PI / 180;
+    const Sphere a{{-std::sin(half), 0, 0}, 0.5}, b{{std::sin(half), 0, 0}, 0.5},
+        c{{0, std::cos(half), 0}, 0.5};
+    const auto disc = tangent_disc(a, b, c);
+    EXPECT_FALSE(disc.tangent_fallback);
+    EXPECT_TRUE(disc.centre_outside);
+    const double t = 1 / (2 * std::cos(half)) - 0.5;
+    EXPECT_NEAR(disc.clearance, t, 1e-12 * t);
+  }
 }
 
 TEST(ThroatsConstriction, RightIsoscelesFacetOfAnOctahedron) {
@@ -112,7 +214,10 @@ TEST(ThroatsConstriction, RightIsoscelesFacetOfAnOctahedron) {
   const double d = 1.0;
   const Sphere a{{0, 0, 0}, d / 2}, b{{std::sqrt(2.0) * d, 0, 0}, d / 2},
       c{{std::sqrt(2.0) * d / 2, std::sqrt(2.0) * d / 2, 0}, d / 2};
-  EXPECT_NEAR(constriction_diameter(a, b, c), (std::sqrt(2.0) - 1) * d, 1e-14);
+  for (auto def : kBoth)
+    EXPECT_NEAR(constriction_diameter(a, b, c, def), (std::sqrt(2.0) - 1) * d, 1e-14) << to_string(def);
+  // A right angle puts the tangent centre on the hypotenuse: it counts as inside.
+  EXPECT_FALSE(tangent_disc(a, b, c).centre_outside);
 }
 
 // ---- independent check: bisection on the clearance t ---------------------------------
@@ -223,6 +328,7 @@ TEST(ThroatsConstriction, MatchesIndependentMaximisationOnRandomFacets) {
   std::uniform_real_distribution<double> u01(0, 1);
   const double d = 1.0;
   int n_obtuse = 0, n_acute = 0, n_overlapping = 0, n_closed = 0, n_on_edge = 0, n_interior = 0;
+  int n_outside = 0, n_fallback = 0;
   for (int trial = 0; trial < 1000; ++trial) {
     std::array<Sphere, 3> s;
     if (trial % 2 == 0) {
@@ -246,7 +352,8 @@ TEST(ThroatsConstriction, MatchesIndependentMaximisationOnRandomFacets) {
     const RigidMotion move(rng, 5 * d);
     for (auto& sphere : s) sphere.centre = move(sphere.centre);
 
-    const auto disc = constriction_disc(s[0], s[1], s[2]);
+    const auto pair = constriction_discs(s[0], s[1], s[2]);
+    const auto& disc = pair.in_facet;
     const Planar t = to_plane(s);
     const double bisection = clearance_by_bisection(t, d);
     const double tol = 1e-9 * std::max(std::abs(bisection), 1e-3 * d);
@@ -269,7 +376,43 @@ TEST(ThroatsConstriction, MatchesIndependentMaximisationOnRandomFacets) {
       at_centre = std::min(at_centre, std::sqrt(dist2) - sphere.radius);
     }
     ASSERT_NEAR(at_centre, disc.clearance, 1e-12 * d);
-    EXPECT_EQ(constriction_diameter(s[0], s[1], s[2]), disc.clearance > 0 ? 2 * disc.clearance : 0.0);
+    EXPECT_EQ(constriction_diameter(s[0], s[1], s[2], ConstrictionDefinition::in_facet),
+              disc.clearance > 0 ? 2 * disc.clearance : 0.0);
+
+    // The tangent circle, where taken, touches all three sections from outside, lies
+    // within the stated bounds, and is at least as wide as the in-facet disc (the in-facet
+    // optimum is a point of the same clearance function, restricted to the triangle).
+    const auto& tangent = pair.tangent;
+    if (disc.clearance <= 0) {
+      EXPECT_EQ(tangent.clearance, disc.clearance);
+      EXPECT_FALSE(tangent.tangent_fallback);
+    } else if (tangent.tangent_fallback) {
+      EXPECT_EQ(tangent.clearance, disc.clearance);
+      ++n_fallback;
+    } else {
+      double longest = 0, area2 = 0, product = 1;
+      for (int k = 0; k < 3; ++k) {
+        const double e = std::hypot(t.x[k] - t.x[(k + 1) % 3], t.y[k] - t.y[(k + 1) % 3]);
+        longest = std::max(longest, e);
+        product *= e;
+      }
+      area2 = std::abs((t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]));
+      ASSERT_GT(tangent.clearance, 0.0);
+      ASSERT_LE(tangent.clearance, longest * (1 + 1e-12));
+      ASSERT_LE(tangent.clearance, product / (2 * area2) * (1 + 1e-12));
+      ASSERT_GE(tangent.clearance, disc.clearance - 1e-12 * d) << "trial " << trial;
+      for (const auto& sphere : s) {
+        double dist2 = 0;
+        for (int i = 0; i < 3; ++i) dist2 += std::pow(tangent.centre[i] - sphere.centre[i], 2);
+        ASSERT_NEAR(std::sqrt(dist2) - sphere.radius, tangent.clearance, 1e-10 * (d + tangent.clearance))
+            << "trial " << trial;
+      }
+      if (tangent.centre_outside) {
+        ++n_outside;
+      } else {
+        ASSERT_NEAR(tangent.clearance, disc.clearance, 1e-12 * d) << "trial " << trial;
+      }
+    }
 
     // Census of the kinds of facet covered.
     double side2[3];
@@ -306,8 +449,10 @@ TEST(ThroatsConstriction, MatchesIndependentMaximisationOnRandomFacets) {
   EXPECT_GE(n_closed, 20);
   EXPECT_GE(n_on_edge, 50);
   EXPECT_GE(n_interior, 100);
-  std::printf("facets: %d obtuse, %d acute, %d overlapping, %d closed, %d optimum on an edge, %d inside\n",
-              n_obtuse, n_acute, n_overlapping, n_closed, n_on_edge, n_interior);
+  EXPECT_GE(n_outside, 50);
+  std::printf("facets: %d obtuse, %d acute, %d overlapping, %d closed, %d optimum on an edge, %d inside; "
+              "tangent centre outside %d, tangent fallback %d\n",
+              n_obtuse, n_acute, n_overlapping, n_closed, n_on_edge, n_interior, n_outside, n_fallback);
 }
 
 }  // namespace

@@ -121,6 +121,47 @@ TEST_F(ThroatsStage, WritesThroatsAndPrintsTheJsonSummary) {
   EXPECT_NEAR(json_value(json, "R_at_P_p_0.5"), stats.R_at_P_p_50, 1e-9 * stats.R_at_P_p_50);
   EXPECT_EQ(f.attr_string("/summary", "triangulation"), "delaunay");
   EXPECT_EQ(f.attr_string("/summary", "source"), path("bed.h5"));
+
+  // The tangent constriction by default; the in-facet one beside it, from the same facets.
+  EXPECT_EQ(f.attr_string("/summary", "constriction"), "tangent");
+  EXPECT_NE(json.find("\"constriction\": \"tangent\""), std::string::npos) << json;
+  std::vector<double> in_facet;
+  std::size_t n_fallback = 0, n_outside = 0;
+  for (const auto& c : census.facets) {
+    in_facet.push_back(c.diameter_in_facet);
+    n_fallback += c.tangent_fallback;
+    n_outside += c.tangent_centre_outside;
+  }
+  const auto in_facet_stats = throat_statistics(in_facet, bed.d, {2, 4, 6.5}, 12);
+  EXPECT_EQ(f.read_doubles("/constrictions/diameter_in_facet"), in_facet);
+  EXPECT_EQ(f.read_doubles("/constrictions/diameter_tangent"), f.read_doubles("/constrictions/diameter"));
+  EXPECT_EQ(f.read_int32("/constrictions/tangent_status").size(), stats.n_facets());
+  for (const char* R : {"2", "4", "6.5"}) {
+    EXPECT_EQ(f.attr_double("/summary", std::string("P_p_tangent_") + R),
+              f.attr_double("/summary", std::string("P_p_") + R));
+  }
+  EXPECT_DOUBLE_EQ(f.attr_double("/summary", "P_p_in_facet_2"), in_facet_stats.P_p[0]);
+  EXPECT_DOUBLE_EQ(f.attr_double("/summary", "P_p_in_facet_6.5"), in_facet_stats.P_p[2]);
+  EXPECT_EQ(f.attr_int("/summary", "n_tangent_fallback"), static_cast<std::int64_t>(n_fallback));
+  EXPECT_DOUBLE_EQ(f.attr_double("/summary", "fraction_centre_outside"),
+                   static_cast<double>(n_outside) / stats.n_facets());
+  EXPECT_NEAR(json_value(json, "fraction_centre_outside"), static_cast<double>(n_outside) / stats.n_facets(), 1e-11);
+  EXPECT_DOUBLE_EQ(f.attr_double("/summary", "R_at_P_p_0.99_in_facet"), in_facet_stats.R_at_P_p_99);
+  EXPECT_NE(f.attr_string("/summary", "R_t_description").find("R_at_P_p_0.99"), std::string::npos);
+
+  // --constriction in-facet: P_p follows the in-facet diameters; both are still written.
+  ASSERT_EQ(run("--in " + path("bed.h5") + " --out " + path("in_facet.h5") +
+                " --R 2,4,6.5 --bins 12 --constriction in-facet"),
+            0)
+      << err_;
+  EXPECT_NE(last_line(out_).find("\"constriction\": \"in-facet\""), std::string::npos) << out_;
+  const auto g = h5::File::open(path("in_facet.h5"));
+  EXPECT_EQ(g.attr_string("/summary", "constriction"), "in-facet");
+  EXPECT_EQ(g.read_doubles("/constrictions/diameter"), in_facet);
+  EXPECT_EQ(g.read_doubles("/P_p/value"), in_facet_stats.P_p);
+  EXPECT_EQ(g.attr_double("/summary", "P_p_tangent_6.5"), f.attr_double("/summary", "P_p_6.5"));
+  EXPECT_EQ(g.attr_double("/summary", "R_t"), in_facet_stats.R_t);
+  EXPECT_EQ(g.attr_int("/summary", "n_tangent_fallback"), f.attr_int("/summary", "n_tangent_fallback"));
 }
 
 TEST_F(ThroatsStage, ConfigFileAndRegularOption) {
@@ -146,7 +187,7 @@ TEST_F(ThroatsStage, ConfigFileAndRegularOption) {
 
 TEST_F(ThroatsStage, HelpListsTheOptionsWithUnits) {
   ASSERT_EQ(run("--help"), 0);
-  for (const char* option : {"--in", "--out", "--R", "--regular", "--band-low", "--band-high",
+  for (const char* option : {"--in", "--out", "--R", "--regular", "--constriction", "--band-low", "--band-high",
                              "--bins", "--config", "--threads", "dimensionless"})
     EXPECT_NE(out_.find(option), std::string::npos) << option;
 }
@@ -170,7 +211,8 @@ TEST_F(ThroatsStage, BadInputLeavesNoOutputFile) {
        {"--in " + path("missing.h5") + out, "--in " + path("junk.h5") + out,
         "--in " + path("tiny.h5") + out, "--in " + path("bed.h5") + out + " --R 2,x",
         "--in " + path("bed.h5") + out + " --band-low 0.9 --band-high 0.1",
-        "--in " + path("bed.h5") + out + " --no-such-option", "--in " + path("bed.h5")}) {
+        "--in " + path("bed.h5") + out + " --no-such-option",
+        "--in " + path("bed.h5") + out + " --constriction inscribed", "--in " + path("bed.h5")}) {
     EXPECT_NE(run(args), 0) << args;
     EXPECT_FALSE(fs::exists(path("out.h5"))) << args;
     ASSERT_FALSE(err_.empty()) << args;

@@ -37,12 +37,18 @@ std::vector<double> sorted_diameters(const FacetCensus& census) {
 // an octahedron fall on the same side of either edge. Hence the band holds exactly
 // 3 * 48 nx nz facets of which exactly one third cut octahedra, whichever diagonal the
 // triangulation chose in each octahedron.
-void check_fcc(TriangulationKind kind) {
+//
+// Both constriction definitions agree here: the faces are equilateral and the cutting
+// facets right-angled (the tangent centre on the hypotenuse), so no tangent centre lies
+// outside its triangle and none falls back.
+void check_fcc(TriangulationKind kind, ConstrictionDefinition definition) {
+  SCOPED_TRACE(to_string(kind) + ", " + to_string(definition) + " constriction");
   const int nx = 3, ny = 8, nz = 3;
   const double a = std::ldexp(1.0, -8);  // 3.9 mm, exact in binary
   Bed bed = fcc_bed(nx, ny, nz, a);
   ThroatOptions options;
   options.triangulation = kind;
+  options.constriction = definition;
   bed.y_bottom = 0;
   bed.y_top = 7.5 * a;
   options.band_low = 0.3;   // 2.25 a
@@ -52,6 +58,9 @@ void check_fcc(TriangulationKind kind) {
   const double face = (2 / std::sqrt(3.0) - 1) * d, cut = (std::sqrt(2.0) - 1) * d;
   std::size_t n_face = 0, n_cut = 0;
   for (const auto& f : census.facets) {
+    EXPECT_EQ(f.diameter, definition == ConstrictionDefinition::tangent ? f.diameter_tangent
+                                                                        : f.diameter_in_facet);
+    EXPECT_NEAR(f.diameter_tangent, f.diameter_in_facet, 1e-12 * d);
     if (std::abs(f.diameter - face) < 1e-9 * d) ++n_face;
     else if (std::abs(f.diameter - cut) < 1e-9 * d) ++n_cut;
     else ADD_FAILURE() << "facet of diameter " << f.diameter / d << " d";
@@ -61,6 +70,9 @@ void check_fcc(TriangulationKind kind) {
   EXPECT_EQ(n_face + n_cut, census.facets.size());
   EXPECT_EQ(census.n_rejected_hull, 0u);
   EXPECT_EQ(census.n_rejected_wall, 0u);
+  EXPECT_EQ(census.n_tangent_fallback, 0u);
+  EXPECT_EQ(census.n_centre_outside, 0u);
+  EXPECT_EQ(census.constriction, definition);
 
   const auto stats = throat_statistics(sorted_diameters(census), d, {2, 2.4, 2.45, 4, 6.4, 6.5, 7}, 20);
   EXPECT_EQ(stats.P_p[0], 0.0);  // R = 2: d/R = 0.5 d > every throat
@@ -76,11 +88,13 @@ void check_fcc(TriangulationKind kind) {
 }
 
 TEST(ThroatsTriangulation, FccDelaunayHasTwoKindsOfFacetAThirdCuttingOctahedra) {
-  check_fcc(TriangulationKind::delaunay);
+  check_fcc(TriangulationKind::delaunay, ConstrictionDefinition::tangent);
+  check_fcc(TriangulationKind::delaunay, ConstrictionDefinition::in_facet);
 }
 
 TEST(ThroatsTriangulation, FccRegularEqualsDelaunayForEqualSpheres) {
-  check_fcc(TriangulationKind::regular);
+  check_fcc(TriangulationKind::regular, ConstrictionDefinition::tangent);
+  check_fcc(TriangulationKind::regular, ConstrictionDefinition::in_facet);
 }
 
 // Each physical facet once: no two counted facets are periodic images of each other.
@@ -237,10 +251,7 @@ TEST(ThroatsTriangulation, BadOptionsAndBoxesAreAClearError) {
   EXPECT_THROW(throat_statistics(sorted_diameters(census), bed.d, {2}, 10), Error);
 }
 
-TEST(ThroatsTriangulation, SparseBedGrowsTheImageMargin) {
-  // Four particles in a large periodic box: the Delaunay cells are much larger than the
-  // default margin of 3 d, so the margin must grow until the counted facets' cells are
-  // cells of the periodic triangulation; the result then does not depend on the start.
+Bed sparse_bed() {
   Bed bed;
   bed.d = 1e-3;
   bed.Lx = 8e-3;
@@ -254,6 +265,14 @@ TEST(ThroatsTriangulation, SparseBedGrowsTheImageMargin) {
     bed.radius.push_back(0.5e-3);
     bed.kind.push_back(kBed);
   }
+  return bed;
+}
+
+TEST(ThroatsTriangulation, SparseBedGrowsTheImageMargin) {
+  // Five particles in a large periodic box: the Delaunay cells are much larger than the
+  // default margin of 3 d, so the margin must grow until the counted facets' cells are
+  // cells of the periodic triangulation; the result then does not depend on the start.
+  const Bed bed = sparse_bed();
   ThroatOptions small, large;
   small.image_margin_over_d = 0.5;
   large.image_margin_over_d = 12;
@@ -262,6 +281,49 @@ TEST(ThroatsTriangulation, SparseBedGrowsTheImageMargin) {
   const auto da = sorted_diameters(a), db = sorted_diameters(b);
   ASSERT_EQ(da.size(), db.size());
   for (std::size_t i = 0; i < da.size(); ++i) EXPECT_NEAR(da[i], db[i], 1e-12);
+}
+
+TEST(ThroatsTriangulation, SparseBedCountsTangentFallbacksAndOutsideCentres) {
+  // Six particles, 0.3 to 0.6 mm in radius, in an 8 mm periodic box: the big cells have
+  // flat, obtuse facets. Some tangent centres fall outside their triangles, and some
+  // facets are flat enough for the tangent definition to fall back to in-facet. The
+  // census counts both, and `diameter` follows the option.
+  Bed bed;
+  bed.d = 1e-3;
+  bed.Lx = bed.Lz = 8e-3;
+  bed.y_bottom = 0;
+  bed.y_top = 8e-3;
+  const double particles[][4] = {{6.3, 3.7, 4.8, 0.32}, {4.4, 1.3, 6.7, 0.32}, {6.1, 5.7, 5.4, 0.48},
+                                 {3.8, 3.2, 7.3, 0.58}, {2.9, 2.2, 7.3, 0.60}, {6.7, 3.0, 7.5, 0.48}};
+  for (const auto& p : particles) {
+    bed.position.push_back({p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3});
+    bed.radius.push_back(p[3] * 1e-3);
+    bed.kind.push_back(kBed);
+  }
+  ThroatOptions options;
+  options.band_low = 0;
+  options.band_high = 1;
+  const auto tangent = band_facets(bed, options);
+  options.constriction = ConstrictionDefinition::in_facet;
+  const auto in_facet = band_facets(bed, options);
+  ASSERT_EQ(tangent.facets.size(), in_facet.facets.size());
+  std::size_t n_fallback = 0, n_outside = 0;
+  for (std::size_t i = 0; i < tangent.facets.size(); ++i) {
+    const auto& f = tangent.facets[i];
+    EXPECT_EQ(f.diameter, f.diameter_tangent);
+    EXPECT_EQ(in_facet.facets[i].diameter, f.diameter_in_facet);
+    EXPECT_FALSE(f.tangent_fallback && f.tangent_centre_outside);
+    if (f.tangent_fallback) EXPECT_EQ(f.diameter_tangent, f.diameter_in_facet);
+    if (f.tangent_centre_outside) EXPECT_GT(f.diameter_tangent, f.diameter_in_facet);
+    n_fallback += f.tangent_fallback;
+    n_outside += f.tangent_centre_outside;
+  }
+  EXPECT_GT(n_fallback, 0u);
+  EXPECT_GT(n_outside, 0u);
+  EXPECT_EQ(tangent.n_tangent_fallback, n_fallback);
+  EXPECT_EQ(tangent.n_centre_outside, n_outside);
+  EXPECT_EQ(in_facet.n_tangent_fallback, n_fallback);
+  EXPECT_EQ(in_facet.n_centre_outside, n_outside);
 }
 
 }  // namespace
