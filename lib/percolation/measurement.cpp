@@ -9,6 +9,7 @@ namespace percola::percolation {
 namespace {
 
 constexpr int kWindowSize = PercolationMeasurement::kWindowChecks + 1;
+constexpr std::size_t kSlotFlags = 8;
 
 // Next index of a schedule t_start + n * interval after a sample or check at time t.
 std::int64_t next_index(std::int64_t current, double t, double t_start, double interval) {
@@ -94,7 +95,8 @@ std::vector<PassRecord> read_passes(const h5::File& f, const std::string& g) {
 
 PercolationMeasurement::PercolationMeasurement(const MeasurementSettings& settings, std::size_t slots,
                                                double start_time, double y_bottom)
-    : settings_(settings), start_time_(start_time), y_bottom_(y_bottom), slots_(slots) {
+    : settings_(settings), start_time_(start_time), y_bottom_(y_bottom), slots_(slots),
+      drift_(settings.drift, slots, settings.sample_interval) {
   if (!(settings.sample_interval > 0) || !(settings.trap_window > 0))
     throw Error("sample interval and trap window must be positive");
 }
@@ -108,6 +110,7 @@ void PercolationMeasurement::open(std::size_t k, double t, double y, double lo, 
   sl.pass.slot = std::int32_t(k);
   sl.pass.insert_time = t;
   sl.pass.insert_height = y - y_bottom_;
+  drift_.reset(k);
   sl.last_height = y - y_bottom_;
   if (y >= lo && y <= hi) {  // a band reaching the insertion height
     sl.entered = sl.inside = true;
@@ -119,6 +122,7 @@ void PercolationMeasurement::open(std::size_t k, double t, double y, double lo, 
 StepEvent PercolationMeasurement::track(std::size_t k, double t0, double y0, double t1, double y1,
                                         double lo, double hi) {
   Slot& sl = slots_[k];
+  if (sl.extension) return StepEvent::None;
   PassRecord& p = sl.pass;
   sl.last_height = y1 - y_bottom_;
   // The step's segment clipped to the band (linear in time inside the step).
@@ -167,6 +171,9 @@ void PercolationMeasurement::close(std::size_t k, PassStatus status, double t, d
   sl.pass.end_depth = sl.pass.insert_height - (y - y_bottom_);
   if (status == PassStatus::Completed) ++completed_;
   finished_.push_back(sl.pass);
+  sl.extension = status == PassStatus::Completed;
+  sl.extension_samples = 0;
+  sl.inside = false;
 }
 
 bool PercolationMeasurement::sample_due(double t) const {
@@ -179,6 +186,7 @@ bool PercolationMeasurement::trap_check_due(double t) const {
 
 void PercolationMeasurement::trap_check(std::size_t k, double t, double y, double lo, double hi) {
   Slot& sl = slots_[k];
+  if (sl.extension) return;
   sl.window_t[sl.window_head] = t;
   sl.window_y[sl.window_head] = y;
   sl.window_head = (sl.window_head + 1) % kWindowSize;
@@ -209,7 +217,7 @@ void PercolationMeasurement::add_sample(double t, const std::vector<std::uint8_t
                                         double sum_bed, double sum2_bed, double phi) {
   double n_fine = 0, sum_fine = 0, sum2_fine = 0;
   for (std::size_t k = 0; k < slots_.size(); ++k) {
-    if (!fine_in_band[k]) continue;
+    if (!fine_in_band[k] || slots_[k].extension) continue;
     const double v = fine_vy[k];
     PassRecord& p = slots_[k].pass;
     p.vy_samples += 1, p.vy_sum += v, p.vy2_sum += v * v;
@@ -224,10 +232,16 @@ void PercolationMeasurement::add_sample(double t, const std::vector<std::uint8_t
   sum2_bed_.push_back(sum2_bed);
   phi_.push_back(phi);
   next_sample_ = next_index(next_sample_, t, start_time_, settings_.sample_interval);
+  drift_.next_sample();
 }
 
-void PercolationMeasurement::add_depth(std::size_t k, double t, double y) {
-  const Slot& sl = slots_[k];
+void PercolationMeasurement::add_height(std::size_t k, double t, double y, double lo, double hi, double h) {
+  Slot& sl = slots_[k];
+  drift_.add(k, y - y_bottom_, h, !sl.extension, y >= lo && y <= hi);
+  if (sl.extension) {
+    ++sl.extension_samples;
+    return;
+  }
   const double age = t - sl.pass.insert_time;
   const auto bin = std::size_t(std::max(0.0, std::floor(age / settings_.sample_interval)));
   if (bin >= depth_sum_.size()) depth_sum_.resize(bin + 1, 0.0), depth_count_.resize(bin + 1, 0.0);
@@ -245,7 +259,8 @@ void PercolationMeasurement::clear_samples() {
 double PercolationMeasurement::running_v_p() const {
   double disp = 0, time = 0;
   for (const auto& p : finished_) disp += p.band_displacement, time += p.band_time;
-  for (const auto& sl : slots_) disp += sl.pass.band_displacement, time += sl.pass.band_time;
+  for (const auto& sl : slots_)
+    if (!sl.extension) disp += sl.pass.band_displacement, time += sl.pass.band_time;
   return time > 0 ? disp / time : kNaN;
 }
 
@@ -253,6 +268,7 @@ Results PercolationMeasurement::results(double t_end) const {
   Results r;
   r.passes = finished_;
   for (const auto& sl : slots_) {
+    if (sl.extension) continue;  // its pass is among the finished ones
     PassRecord p = sl.pass;
     p.status = sl.inside    ? PassStatus::InsideAtEnd
                : sl.entered ? PassStatus::AboveBandAtEnd
@@ -285,7 +301,7 @@ Results PercolationMeasurement::results(double t_end) const {
 
   r.traps = traps_;
   for (const auto& sl : slots_)
-    if (sl.trapped) {
+    if (sl.trapped && !sl.extension) {
       TrapEvent e;
       e.start_time = sl.trap_start;
       e.duration = sl.trap_last - sl.trap_start;
@@ -316,20 +332,35 @@ Results PercolationMeasurement::results(double t_end) const {
     r.phi = sum / double(phi_.size());
   }
 
-  // Depth against age; passes that ended early keep their last depth at the later samples.
+  // Depth against age; passes that ended early keep their last depth at the later samples:
+  // a run of consecutive age bins per pass, added through difference arrays (linear in
+  // passes plus bins, not their product).
   std::vector<double> sum = depth_sum_, count = depth_count_;
   const double dt = settings_.sample_interval;
   const std::int64_t last_sample = next_sample_ - 1;
+  // The curve runs to the age of the longest pass: beyond it every pass has ended and the
+  // curve only repeats final depths.
+  const std::size_t longest = depth_sum_.size();
+  std::vector<double> add_sum, add_count;
   for (const auto& p : finished_) {
     if (p.status != PassStatus::Completed && p.status != PassStatus::Escaped) continue;
-    std::int64_t n = std::int64_t(std::floor((p.end_time - start_time_) / dt)) + 1;
-    for (; n <= last_sample; ++n) {
-      const double age = start_time_ + double(n) * dt - p.insert_time;
-      const auto bin = std::size_t(std::max(0.0, std::floor(age / dt)));
-      if (bin >= sum.size()) sum.resize(bin + 1, 0.0), count.resize(bin + 1, 0.0);
-      sum[bin] += p.end_depth;
-      count[bin] += 1;
-    }
+    const std::int64_t n0 = std::int64_t(std::floor((p.end_time - start_time_) / dt)) + 1;
+    if (n0 > last_sample) continue;
+    auto bin_at = [&](std::int64_t n) {
+      return std::size_t(std::max(0.0, std::floor((start_time_ + double(n) * dt - p.insert_time) / dt)));
+    };
+    const std::size_t b0 = bin_at(n0);
+    if (b0 >= longest) continue;
+    const std::size_t b1 = std::min(longest - 1, b0 + std::size_t(last_sample - n0));
+    if (b1 + 2 > add_sum.size()) add_sum.resize(b1 + 2, 0.0), add_count.resize(b1 + 2, 0.0);
+    add_sum[b0] += p.end_depth, add_sum[b1 + 1] -= p.end_depth;
+    add_count[b0] += 1, add_count[b1 + 1] -= 1;
+  }
+  if (add_sum.size() > sum.size()) sum.resize(add_sum.size(), 0.0), count.resize(add_sum.size(), 0.0);
+  double run_sum = 0, run_count = 0;
+  for (std::size_t b = 0; b < add_sum.size(); ++b) {
+    run_sum += add_sum[b], run_count += add_count[b];
+    sum[b] += run_sum, count[b] += std::round(run_count);
   }
   for (std::size_t b = 0; b < sum.size(); ++b) {
     if (count[b] == 0) continue;
@@ -337,6 +368,7 @@ Results PercolationMeasurement::results(double t_end) const {
     r.depth_mean.push_back(sum[b] / count[b]);
     r.depth_count.push_back(count[b]);
   }
+  r.drift = drift_.results(settings_.batches);
   return r;
 }
 
@@ -368,13 +400,13 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   write_pass_records(f, g + "/finished", finished_);
 
   std::vector<PassRecord> open;
-  std::vector<std::int32_t> flags;  // entered, inside, trapped, trap_in_band, head, count
+  std::vector<std::int32_t> flags;  // entered, inside, trapped, trap_in_band, head, count, extension, its samples
   std::vector<double> trap_state;   // last_height, trap_start, trap_last, trap_height
   std::vector<double> window;       // t then y, kWindowSize each
   for (const auto& sl : slots_) {
     open.push_back(sl.pass);
     for (int v : {int(sl.entered), int(sl.inside), int(sl.trapped), int(sl.trap_in_band),
-                  int(sl.window_head), int(sl.window_count)})
+                  int(sl.window_head), int(sl.window_count), int(sl.extension), int(sl.extension_samples)})
       flags.push_back(v);
     for (double v : {sl.last_height, sl.trap_start, sl.trap_last, sl.trap_height}) trap_state.push_back(v);
     for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_t.empty() ? 0 : sl.window_t[i]);
@@ -382,7 +414,9 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   }
   const std::size_t n = slots_.size();
   write_pass_records(f, g + "/open", open);
-  f.write(g + "/slot_flags", flags, "1 (entered, inside, trapped, trap_in_band, window head, count)", {n, 6});
+  f.write(g + "/slot_flags", flags,
+          "1 (entered, inside, trapped, trap_in_band, window head, count, extension, extension samples)",
+          {n, std::size_t(kSlotFlags)});
   f.write(g + "/slot_state", trap_state, "m, s, s, m (last height, trap start, last trapped check, trap height)", {n, 4});
   f.write(g + "/slot_window", window, "s then m (trap-check times and heights)", {n, 2 * std::size_t(kWindowSize)});
 
@@ -402,6 +436,7 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   write_samples(f, g + "/samples");
   f.write(g + "/depth_sum", depth_sum_, "m");
   f.write(g + "/depth_count", depth_count_, "1");
+  drift_.write(f, g + "/drift");
 }
 
 void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
@@ -424,15 +459,17 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   const auto flags = f.read_int32(g + "/slot_flags");
   const auto state = f.read_doubles(g + "/slot_state");
   const auto window = f.read_doubles(g + "/slot_window");
-  if (flags.size() != 6 * n || state.size() != 4 * n || window.size() != 2 * kWindowSize * n)
+  if (flags.size() != kSlotFlags * n || state.size() != 4 * n || window.size() != 2 * kWindowSize * n)
     throw Error(f.path() + ": inconsistent fine slot datasets");
   slots_.assign(n, {});
   for (std::size_t k = 0; k < n; ++k) {
     Slot& sl = slots_[k];
     sl.pass = open[k];
-    sl.entered = flags[6 * k] != 0, sl.inside = flags[6 * k + 1] != 0;
-    sl.trapped = flags[6 * k + 2] != 0, sl.trap_in_band = flags[6 * k + 3] != 0;
-    sl.window_head = flags[6 * k + 4], sl.window_count = flags[6 * k + 5];
+    const std::int32_t* fl = flags.data() + kSlotFlags * k;
+    sl.entered = fl[0] != 0, sl.inside = fl[1] != 0;
+    sl.trapped = fl[2] != 0, sl.trap_in_band = fl[3] != 0;
+    sl.window_head = fl[4], sl.window_count = fl[5];
+    sl.extension = fl[6] != 0, sl.extension_samples = fl[7];
     sl.last_height = state[4 * k], sl.trap_start = state[4 * k + 1];
     sl.trap_last = state[4 * k + 2], sl.trap_height = state[4 * k + 3];
     const double* w = window.data() + 2 * kWindowSize * k;
@@ -468,6 +505,8 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   depth_sum_ = f.read_doubles(g + "/depth_sum");
   depth_count_ = f.read_doubles(g + "/depth_count");
   if (depth_sum_.size() != depth_count_.size()) throw Error(f.path() + ": inconsistent depth datasets");
+  drift_.read(f, g + "/drift");
+  if (drift_.slots() != n) throw Error(f.path() + ": inconsistent drift slots");
 }
 
 }  // namespace percola::percolation

@@ -23,13 +23,18 @@
 //   pass ends is kept as censored (released = 0).
 // - Mean depth below the insertion height against the time since insertion, sampled with
 //   the v_rms samples, over all passes observed at that age: a pass that ended early
-//   (completed or escaped) keeps its last depth for the rest of the run.
+//   (completed or escaped) keeps its last depth for the rest of the run, up to the age of
+//   the longest pass.
+// - The bulk drift v_d and the diffusivity D_y from lagged displacements (drift.hpp): a
+//   completed pass's fine is followed for the largest lag before it is re-inserted
+//   (the slot's "extension"), counting in nothing else.
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
 
 #include "io/hdf5_file.hpp"
+#include "percolation/drift.hpp"
 #include "percolation/statistics.hpp"
 
 namespace percola::percolation {
@@ -75,6 +80,7 @@ struct MeasurementSettings {
   double trap_window = 0;                  // s
   double trap_threshold = 0;               // m
   std::size_t batches = 20;                // for the standard errors
+  DriftSettings drift;
 };
 
 // A step's event for one fine.
@@ -89,6 +95,7 @@ struct Results {
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
                n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
+  DriftResults drift;
 };
 
 // Pass records as columns under `group` (one dataset per field, each with its unit).
@@ -111,8 +118,13 @@ class PercolationMeasurement {
   void open(std::size_t k, double t, double y, double lo, double hi);
   // The slot's fine moved from (t0, y0) to (t1, y1) with the band [lo, hi] (absolute).
   StepEvent track(std::size_t k, double t0, double y0, double t1, double y1, double lo, double hi);
-  // Ends the slot's pass at time t, height y (absolute).
+  // Ends the slot's pass at time t, height y (absolute). A completed pass's fine then
+  // stays in the bed, followed for the drift's largest lag, until ready_for_insertion().
   void close(std::size_t k, PassStatus status, double t, double y);
+  bool in_extension(std::size_t k) const { return slots_[k].extension; }
+  bool ready_for_insertion(std::size_t k) const {
+    return !slots_[k].extension || slots_[k].extension_samples >= drift_.max_lag_samples();
+  }
 
   // Schedules (sample and trap-check times are t_start + n * interval).
   bool sample_due(double t) const;
@@ -124,7 +136,11 @@ class PercolationMeasurement {
   void add_sample(double t, const std::vector<std::uint8_t>& fine_in_band,
                   const std::vector<double>& fine_vy, double n_bed, double sum_bed,
                   double sum2_bed, double phi);
-  void add_depth(std::size_t k, double t, double y);
+  // At a sample, before add_sample(): slot k's height (absolute), the band [lo, hi] and the
+  // gap h, for the depth curve and the drift.
+  void add_height(std::size_t k, double t, double y, double lo, double hi, double h);
+
+  const DriftEstimator& drift() const { return drift_; }
 
   // Running v_p (m/s) for progress lines.
   double running_v_p() const;
@@ -144,6 +160,8 @@ class PercolationMeasurement {
   struct Slot {
     PassRecord pass;
     bool entered = false, inside = false;
+    bool extension = false;               // pass completed, followed for the drift's lags
+    std::int32_t extension_samples = 0;
     double last_height = 0;  // m above the bottom plane, at the last step
     // Trapping: the last kWindowChecks + 1 checks (ring buffer) and the open event.
     std::vector<double> window_t, window_y;
@@ -164,6 +182,7 @@ class PercolationMeasurement {
   std::vector<double> sample_time_, n_fine_, sum_fine_, sum2_fine_, n_bed_, sum_bed_, sum2_bed_, phi_;
   // Depth below insertion, by age bins of one sample interval.
   std::vector<double> depth_sum_, depth_count_;
+  DriftEstimator drift_;
 };
 
 }  // namespace percola::percolation

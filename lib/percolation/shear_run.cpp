@@ -52,6 +52,8 @@ void validate(const ShearOptions& o) {
   if (!finite(o.trap_window) || !(o.trap_window > 0)) throw Error("--trap-window must be positive");
   if (!finite(o.trap_fraction) || !(o.trap_fraction > 0)) throw Error("--trap-fraction must be positive");
   if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
+  if (!finite(o.drift_lag) || !(o.drift_lag > 0) || o.drift_lag > 1e4)
+    throw Error("--drift-lag must be in (0, 1e4] fine collision times");
   if (o.batches < 2 || o.batches > 100000) throw Error("--batches must be from 2 to 100000");
   if (o.max_time > 1e6) throw Error("--max-time must be at most 1e6 s");
   if (o.sample_interval > 0 && o.max_time / o.sample_interval > 1e7)
@@ -90,6 +92,7 @@ std::vector<std::pair<std::string, std::string>> defining_options(const ShearOpt
           {"--trap-window", num(o.trap_window)},
           {"--trap-fraction", num(o.trap_fraction)},
           {"--fine-skin", num(o.fine_skin)},
+          {"--drift-lag", num(o.drift_lag)},
           {"--batches", std::to_string(o.batches)},
           {"interpolation", interpolation_name(o.interpolation)}};
 }
@@ -213,6 +216,10 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   m.trap_window = o.trap_window * std::sqrt(2 * fine_radius_ / g);
   m.trap_threshold = o.trap_fraction * 2 * fine_radius_;
   m.batches = o.batches;
+  // The drift's lags: up to drift_lag fine collision times, in `lags` steps of whole
+  // sample intervals.
+  m.drift.stride = std::max(1, int(std::lround(o.drift_lag * std::sqrt(2 * fine_radius_ / g) /
+                                              (m.drift.lags * m.sample_interval))));
   measurement_ = PercolationMeasurement(m, n, s_.time, s_.box.y_bottom);
   double lo, hi;
   band_limits(lo, hi);
@@ -291,12 +298,17 @@ void ShearRun::after_step(double t0) {
   for (std::size_t k = 0; k < fine_count(); ++k) {
     const double y1 = fine_y(k);
     if (!std::isfinite(y1)) throw Error("a fine's position became non-finite (timestep too large?)");
-    if (y1 < s_.box.y_bottom || y1 > s_.top.y) {
+    const bool outside = y1 < s_.box.y_bottom || y1 > s_.top.y;
+    if (measurement_.in_extension(k)) {
+      // A completed pass's fine, followed for the drift's lags; one that leaves the gap
+      // meanwhile is re-inserted at once.
+      if (outside) insert(k);
+    } else if (outside) {
       measurement_.close(k, PassStatus::Escaped, t1, y1);
       insert(k);
     } else if (measurement_.track(k, t0, y_before_[k], t1, y1, lo, hi) == StepEvent::ReachedBandBottom) {
       measurement_.close(k, PassStatus::Completed, t1, y1);
-      insert(k);
+      if (measurement_.ready_for_insertion(k)) insert(k);
     }
   }
   if (measurement_.trap_check_due(t1)) {
@@ -311,7 +323,7 @@ void ShearRun::after_step(double t0) {
       const double y = fine_y(k);
       in_band[k] = y >= lo && y <= hi;
       vy[k] = fine_vy(k);
-      measurement_.add_depth(k, t1, y);
+      measurement_.add_height(k, t1, y, lo, hi, s_.gap());
     }
     double nb = 0, sb = 0, s2b = 0;
     const auto& p = s_.particles;
@@ -319,6 +331,8 @@ void ShearRun::after_step(double t0) {
       if (p.kind_of(b) == Kind::Bed && p.y[b] >= lo && p.y[b] <= hi) nb += 1, sb += p.vy[b], s2b += p.vy[b] * p.vy[b];
     measurement_.add_sample(t1, in_band, vy, nb, sb, s2b,
                             band_volume_fraction(s_, options_.band_low, options_.band_high));
+    for (std::size_t k = 0; k < n; ++k)
+      if (measurement_.in_extension(k) && measurement_.ready_for_insertion(k)) insert(k);
   }
 }
 
@@ -367,6 +381,15 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.v_p_star = -m.v_p / speed;
   m.v_p_stderr = r.v_p.standard_error;
   m.v_p_star_stderr = m.v_p_stderr / speed;
+  m.v_d = r.drift.v_d.value;
+  m.v_d_star = -m.v_d / speed;
+  m.v_d_stderr = r.drift.v_d.standard_error;
+  m.v_d_star_stderr = m.v_d_stderr / speed;
+  m.D_y = r.drift.D_y.value;
+  m.D_y_stderr = r.drift.D_y.standard_error;
+  m.D_y_star = m.D_y / (m.d * speed);
+  m.Pe = std::fabs(m.v_d) * (options_.band_high - options_.band_low) * s_.gap() / m.D_y;
+  m.drift_lag_max = r.drift.lag.empty() ? kNaN : r.drift.lag.back();
   m.v_rms = r.v_rms.value;
   m.v_rms_star = m.v_rms / speed;
   m.v_rms_star_stderr = r.v_rms.standard_error / speed;
@@ -412,6 +435,10 @@ stage::Summary summary_record(const ShearSummary& m) {
   r.add("R", m.R).add("d", m.d, "m").add("g", m.g, "m/s^2").add("gamma_dot", m.gamma_dot, "1/s")
       .add("gamma_dot_star", m.gamma_dot_star).add("v_p", m.v_p, "m/s").add("v_p_star", m.v_p_star)
       .add("v_p_stderr", m.v_p_stderr, "m/s").add("v_p_star_stderr", m.v_p_star_stderr)
+      .add("v_p_estimator", "band transit (Letter-comparable)")
+      .add("v_d", m.v_d, "m/s").add("v_d_star", m.v_d_star).add("v_d_stderr", m.v_d_stderr, "m/s")
+      .add("v_d_star_stderr", m.v_d_star_stderr).add("D_y", m.D_y, "m^2/s").add("D_y_stderr", m.D_y_stderr, "m^2/s")
+      .add("D_y_star", m.D_y_star).add("Pe", m.Pe).add("drift_lag_max", m.drift_lag_max, "s")
       .add("v_rms", m.v_rms, "m/s").add("v_rms_star", m.v_rms_star).add("v_rms_star_stderr", m.v_rms_star_stderr)
       .add("v_rms_bed", m.v_rms_bed, "m/s").add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
       .add("mean_trap_time", m.mean_trap_time, "s").add("phi", m.phi).add("P0", m.P0, "Pa")
@@ -445,6 +472,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "trap_window_option", options_.trap_window);
   f.set_attr(g, "trap_fraction", options_.trap_fraction);
   f.set_attr(g, "fine_skin_option", options_.fine_skin);
+  f.set_attr(g, "drift_lag_option", options_.drift_lag);
   f.set_attr(g, "batches", std::int64_t(options_.batches));
   f.set_attr(g, "interpolation", interpolation_name(options_.interpolation));
   f.set_attr(g, "fine_radius", fine_radius_);
@@ -473,6 +501,7 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   o.trap_window = f.attr_double(g, "trap_window_option");
   o.trap_fraction = f.attr_double(g, "trap_fraction");
   o.fine_skin = f.attr_double(g, "fine_skin_option");
+  o.drift_lag = f.attr_double(g, "drift_lag_option");
   o.batches = std::size_t(f.attr_int(g, "batches"));
   o.interpolation = parse_interpolation(f.attr_string(g, "interpolation"));
   o.threads = r.s_.params.threads;
@@ -547,6 +576,23 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   f.write("/depth/time", r.depth_time, "s (since insertion, bin centre)");
   f.write("/depth/mean_depth", r.depth_mean, "m (below the insertion height)");
   f.write("/depth/count", r.depth_count, "1 (pass samples in the bin)");
+  const auto& dr = r.drift;
+  f.write("/drift/lag", dr.lag, "s");
+  f.write("/drift/mean_displacement", dr.mean, "m (band origins, negative downward)");
+  f.write("/drift/variance", dr.variance, "m^2 (of the band origins' displacements)");
+  f.write("/drift/origins", dr.count, "1 (band origins with that lag)");
+  f.write("/drift/profile/low", dr.profile_low, "1 (bin's lower edge, fraction of h)");
+  f.write("/drift/profile/high", dr.profile_high, "1 (bin's upper edge, fraction of h)");
+  f.write("/drift/profile/v_d", dr.profile_v, "m/s (drift of the origins in the bin)");
+  f.write("/drift/profile/v_d_stderr", dr.profile_se, "m/s");
+  f.write("/drift/profile/origins", dr.profile_count, "1 (at the largest lag)");
+  f.set_attr("/drift", "fit_lags_from", dr.lag[std::size_t(ms.drift.fit_from - 1)]);
+  f.set_attr("/drift", "rule",
+             "v_d: least-squares slope of the mean displacement of origins inside the band against the lag, "
+             "over the lags from fit_lags_from; D_y: half the slope of their variance; origins are the "
+             "samples of open passes, each completed pass's fine followed for the largest lag");
+  f.set_attr("/drift", "units", "fit_lags_from s");
+  measurement_.drift().write(f, "/drift/sums");
   measurement_.write_samples(f, "/samples");
   f.set_attr("/samples", "interval", ms.sample_interval);
   f.set_attr("/samples", "units", "interval s");

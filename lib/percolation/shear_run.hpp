@@ -46,6 +46,7 @@ struct ShearOptions {
   double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
   double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
   std::size_t batches = 20;              // batches of the jackknife standard errors
+  double drift_lag = 8;                  // largest lag of the drift estimator, in fine collision times
   BedInterpolation interpolation = BedInterpolation::Hermite;  // tracer only
 };
 
@@ -55,7 +56,12 @@ void validate(const ShearOptions& o);
 // The /summary attributes and the JSON line (SPEC section 10; lib/fit/inputs.cpp reads them).
 struct ShearSummary {
   double R = 0, d = 0, g = 0, gamma_dot = 0, gamma_dot_star = 0;
+  // v_p: the band-transit estimator, comparable with the Letter's; v_d: the bulk drift from
+  // lagged displacements (drift.hpp), with the fines' vertical diffusivity D_y and
+  // Pe = |v_d| L / D_y (L the band's height).
   double v_p = 0, v_p_star = 0, v_p_stderr = 0, v_p_star_stderr = 0;
+  double v_d = 0, v_d_star = 0, v_d_stderr = 0, v_d_star_stderr = 0;
+  double D_y = 0, D_y_stderr = 0, D_y_star = 0, Pe = 0, drift_lag_max = 0;
   double v_rms = 0, v_rms_star = 0, v_rms_star_stderr = 0, v_rms_bed = 0, v_rms_bed_star = 0;
   std::int64_t n_passes = 0;
   double mean_trap_time = 0, phi = 0, P0 = 0, restitution_bed_fine = 0, fine_density = 0;

@@ -97,7 +97,7 @@ TEST(Coupling, TracerErrorAtR5) {
   // R = 5: v_p agrees within three combined errors; v_rms is biased high in the tracer by
   // the fines crushed in closing throats (about +20 %, see above), so its bound here is the
   // measured bias, 35 %, not the standard errors.
-  const Comparison c = compare(5, 2.0, 24);
+  const Comparison c = compare(5, 2.5, 24);
   double vp, vrms;
   differences(c, vp, vrms);
   EXPECT_LT(std::abs(vp), 3.0);

@@ -64,7 +64,7 @@ std::string summary_text(const h5::File& f) {
   for (const auto& name : f.attr_names("/summary")) {
     if (name == "wall_seconds" || name == "units") continue;
     out << name << "=";
-    if (name == "coupling" || name == "SLURM_JOB_ID") out << f.attr_string("/summary", name);
+    if (name == "coupling" || name == "SLURM_JOB_ID" || name == "v_p_estimator") out << f.attr_string("/summary", name);
     else if (name.rfind("n_", 0) == 0) out << f.attr_int("/summary", name);
     else out << f.attr_double("/summary", name);
     out << "\n";
@@ -103,7 +103,13 @@ TEST(ShearStage, OutputLayoutAndSummary) {
     EXPECT_TRUE(f.exists(name)) << name;
     if (f.exists(name)) EXPECT_TRUE(f.has_attr(name, "unit")) << name;
   }
-  EXPECT_EQ(std::int64_t(f.read_doubles("/passes/entry_time").size()), n_passes + 2);  // + 2 in flight
+  // + the passes in flight: each of the 2 slots holds one, or a completed pass's fine that
+  // is still followed for the drift's lags.
+  const auto records = std::int64_t(f.read_doubles("/passes/entry_time").size());
+  EXPECT_GE(records, n_passes);
+  EXPECT_LE(records, n_passes + 2);
+  EXPECT_TRUE(f.exists("/drift/mean_displacement"));
+  EXPECT_LT(f.attr_double("/summary", "v_d"), 0) << "the bulk drift is downward too";
   // The final System is a valid checkpoint.
   const System s = read_state(f, {"shear"});
   EXPECT_GT(s.particles.size(), 200u);

@@ -23,7 +23,7 @@ TEST(StaticBed, FreeSiftingAtR8MatchesC1) {
   o.size_ratio = 8;
   o.coupling = Coupling::Tracer;
   o.gamma_dot = 0.0;
-  o.passes = 20;
+  o.passes = 26;
   o.active_fines = 4;
   o.max_time = 20;
   o.seed = 3;
@@ -49,7 +49,10 @@ TEST(StaticBed, FreeSiftingAtR8MatchesC1) {
   const double median = crossing[crossing.size() / 2];
   for (const auto& p : r.passes)
     if (p.status != PassStatus::Completed) EXPECT_LT(p.end_time - p.insert_time, 3 * median) << "a fine is stuck";
-  EXPECT_EQ(int(r.passes.size()), o.passes + o.active_fines);
+  // One record in flight per slot, unless its fine has just completed a pass and is still
+  // followed for the drift's lags.
+  EXPECT_GE(int(r.passes.size()), o.passes);
+  EXPECT_LE(int(r.passes.size()), o.passes + o.active_fines);
 
   // c1 = 0.09 sqrt(R) is the published fit over static beds at phi ~ 0.58 and e = 0.8; here
   // a 6 x 5 d box only ~10 d high, with the band 2 d from each rough wall. Allow 25 %: ~10 %
