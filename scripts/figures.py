@@ -5,7 +5,7 @@ Writes into the study folder (each file under a temporary name, then renamed):
   fig1_vp_vs_gd.{png,pdf}        vp* against gd* per R with the low-shear model (Letter Fig. 1)
   fig2_universal.{png,pdf}       v_p/v_ps against gd' with Eq. 3; inset P_p and c2 against R (Fig. 2)
   fig3_high_shear.{png,pdf}      (a) vp*-gd*, (b) vrms*-gd* with the bed, (c) vp*-vrms* (Fig. 3)
-  fig4_trapping_time.{png,pdf}   mean trapping time against gd* with a 1/gd* guide
+  fig4_trapping_time.{png,pdf}   trapping time (survival tail) against gd* with a 1/gd* guide
   report.md                      parameters, runs, fits, comparison with the published numbers
 
 Run with Debian's Python (/usr/bin/python3: matplotlib, h5py, numpy). Exit status 0, or 1
@@ -452,8 +452,9 @@ def figure_high_shear(study, directory):
 
 
 def figure_trapping(study, directory):
-    f = Figure("fig4_trapping_time", "mean trapping time against gd*",
-               "Mean trapping time of the fines in units of sqrt(d/g), t_trap* = t_trap sqrt(g/d), against gd* per "
+    f = Figure("fig4_trapping_time", "trapping time against gd*",
+               "Trapping time of the fines in units of sqrt(d/g), t_trap* = t_trap sqrt(g/d): the tail time of the "
+               "trapped durations beyond the detector's cutoff, which the detector's window does not set; against gd* per "
                "group (errors: standard error of the mean where the durations are stored), with a 1/gd* guide line "
                "(the low-shear model's rearrangement time t_b = c2/gamma_dot scales so) and, where c2 was fitted, "
                "the model's t_b* = c2/gd*. Static runs (gd* = 0) are not shown.")
@@ -492,7 +493,7 @@ def figure_trapping(study, directory):
         no_data(ax, "no trapping times recorded")
     ax.set_xlabel(GD)
     ax.set_ylabel(r"$t_\mathrm{trap}^* = t_\mathrm{trap}\sqrt{g/d}$")
-    ax.set_title(f"{study.name}: mean trapping time")
+    ax.set_title(f"{study.name}: trapping time (survival tail)")
     ax.grid(True, which="major", alpha=0.3)
     add_notes(fig, f.notes)
     save(fig, directory, f.name)

@@ -209,8 +209,12 @@ class ShearRun:
 
     @property
     def trap_time_scaled(self):
-        """Mean trapping time in units of sqrt(d/g), with its standard error (NaN if unknown)."""
+        """Trapping time in units of sqrt(d/g), with its standard error (NaN if unknown): the
+        survival curve's tail time beyond the detector's cutoff (/summary:trap_time); files
+        from before it was measured give the detector's mean (mean_trap_time)."""
         unit = math.sqrt(self.d / self.g)
+        if "trap_time" in self.file.summary:
+            return self.file.num("trap_time") / unit, self.file.num("trap_time_stderr") / unit
         t = self.mean_trap_time / unit
         err = NAN
         dur = self.trap_durations
@@ -219,6 +223,11 @@ class ShearRun:
             if len(dur) > 1:
                 err = float(np.std(dur, ddof=1) / math.sqrt(len(dur))) / unit
         return t, err
+
+    @property
+    def no_trapping_beyond_window(self):
+        """True where the run found no trapping beyond the detector's window (free sifting)."""
+        return str(self.file.summary.get("trapping", "")) == "none beyond the window"
 
     @property
     def key(self):

@@ -581,16 +581,25 @@ def runs_section(study):
             t, terr = r.trap_time_scaled
             vp = fmt_pm(r.v_p_star, r.v_p_star_stderr) if r.has_v_p else ("n/a (no passes)" if r.n_passes == 0 else "n/a (NaN)")
             vrms = fmt_pm(r.v_rms_star, r.v_rms_star_stderr) if is_finite(r.v_rms_star) else "n/a"
+            vd = fmt_pm(r.v_d_star, r.v_d_star_stderr) if is_finite(r.v_d_star) else "n/a"
+            trap = ("none beyond the window" if r.no_trapping_beyond_window
+                    else fmt_pm(t, terr) if is_finite(t) else "n/a")
             rows.append((
-                g.display(), "0 (static)" if r.is_static else fmt(r.gamma_dot_star, 4), fmt(r.P0, 4), fmt(r.phi, 4), vp, vrms,
-                fmt(r.v_rms_bed_scaled, 3), r.n_passes, fmt_pm(t, terr) if is_finite(t) else "n/a", r.coupling,
+                g.display(), "0 (static)" if r.is_static else fmt(r.gamma_dot_star, 4), fmt(r.P0, 4), fmt(r.phi, 4), vd, vp,
+                fmt(r.D_y_star, 3) if is_finite(r.D_y_star) else "n/a", fmt(r.Pe, 3) if is_finite(r.Pe) else "n/a", vrms,
+                fmt(r.v_rms_bed_scaled, 3), r.n_passes, trap, r.coupling,
                 fmt(r.kappa, 3), fmt(r.wall_seconds, 4), os.path.basename(r.path),
             ))
     text = ["## Runs\n",
-            "One row per shear-stage file. vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d) (fines), "
-            "vrms*_bed the same for bed particles, t_trap* = mean trapping time × sqrt(g/d); errors are standard errors.\n",
-            table(("group", "gd*", "P0 (Pa)", "phi", "vp*", "vrms*", "vrms*_bed", "passes", "t_trap*", "coupling",
-                   "kappa", "wall (s)", "file"), rows)]
+            "One row per shear-stage file. vd* = -v_d / sqrt(g d), the bulk drift (slope of the fines' lagged "
+            "displacements); vp* = -v_p / sqrt(g d), the Letter-comparable band-transit velocity, which reads high by "
+            "about 1 / (1 - (1 - exp(-Pe)) / Pe); D_y* = D_y / (d sqrt(g d)), the fines' vertical diffusivity; "
+            "Pe = |v_d| L / D_y over the band height L; vrms* = v_rms / sqrt(g d) (fines), "
+            "vrms*_bed the same for bed particles; t_trap* = trapping time × sqrt(g/d), the tail time of the trapped "
+            "durations beyond the detector's cutoff (\"none beyond the window\" where no fine stays trapped longer); "
+            "errors are standard errors.\n",
+            table(("group", "gd*", "P0 (Pa)", "phi", "vd*", "vp* (transit)", "D_y*", "Pe", "vrms*", "vrms*_bed", "passes",
+                   "t_trap*", "coupling", "kappa", "wall (s)", "file"), rows)]
     no_passes = [r for r in study.runs if not r.has_v_p]
     if no_passes:
         text.append(f"\n{len(no_passes)} run(s) have no percolation velocity (no fine crossed the band, or vp* is NaN); "

@@ -53,6 +53,10 @@ int main(int argc, char** argv) {
   app.add_option("--sample-interval", o.sample_interval, "interval of the v_rms, phi and depth samples (s); 0: 0.1 sqrt(d/g); at most 1e7 samples over --max-time")->capture_default_str()->check(non_negative(1e6));
   app.add_option("--trap-window", o.trap_window, "trapping window, in units of the fine's collision time sqrt(d_f/g)")->capture_default_str()->check(positive(1e6));
   app.add_option("--trap-fraction", o.trap_fraction, "trapped while the vertical displacement over the window is below this, in d_f")->capture_default_str()->check(positive(1e6));
+  app.add_option("--trap-cutoff", o.trap_cutoff, "start of the trapping-time tail, in trap windows (>= 1): the reported "
+                 "trapping time is the mean excess duration of the events beyond it")->capture_default_str()->check(between(1, 1e4));
+  app.add_option("--drift-lag", o.drift_lag, "largest lag of the bulk-drift estimator v_d, in fine collision times sqrt(d_f/g); "
+                 "a completed pass's fine is followed this long before re-insertion")->capture_default_str()->check(positive(1e4));
   app.add_option("--fine-skin", o.fine_skin, "tracer: fine-bed neighbour skin, in d (raised to cover the bed's fastest motion)")->capture_default_str()->check(positive(10));
   app.add_option("--batches", o.batches, "batches of the jackknife standard errors, 2 to 100000")->capture_default_str()->check(between(2, 100000));
   app.add_option("--overlap-bound", overlap_bound, "stop if an overlap in the bed (and two-way fines) exceeds this fraction of the smaller radius; 0: "

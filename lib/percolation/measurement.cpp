@@ -315,6 +315,28 @@ Results PercolationMeasurement::results(double t_end) const {
   for (const auto& e : r.traps)
     if (e.released && e.in_band) trap_sum += e.duration, ++r.n_trap_events;
   r.mean_trap_time = r.n_trap_events > 0 ? trap_sum / double(r.n_trap_events) : kNaN;
+  {
+    // Durations lie on the check grid (spacing delta = window / 8), so the excess beyond the
+    // cutoff is geometric, not exponential: the mean excess m of the events at or beyond
+    // the cutoff gives the exponential's mean as delta / ln(1 + delta / m) (m itself for
+    // delta -> 0); censored events add their exposure, not an event.
+    const double cutoff = std::max(settings_.trap_cutoff, settings_.trap_window);
+    const double delta = settings_.trap_window / kWindowChecks;
+    double exposure = 0;
+    for (const auto& e : r.traps)
+      if (e.in_band && e.duration > cutoff - 0.5 * delta) {
+        exposure += std::max(0.0, e.duration - cutoff);
+        r.n_trap_tail += e.released;
+      }
+    r.trap_tail.samples = std::size_t(r.n_trap_tail);
+    if (r.n_trap_tail >= kMinTailEvents) {
+      const double m = exposure / double(r.n_trap_tail);
+      r.trap_tail.value = m > 0 ? delta / std::log1p(delta / m) : 0.0;
+      r.trap_tail.standard_error = r.trap_tail.value / std::sqrt(double(r.n_trap_tail));
+    } else {
+      r.trap_tail.value = r.trap_tail.standard_error = kNaN;
+    }
+  }
 
   // v_rms over passes (their sample aggregates), in order of band entry.
   std::vector<const PassRecord*> sampled;
@@ -389,6 +411,7 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   f.set_attr(g, "sample_interval", settings_.sample_interval);
   f.set_attr(g, "trap_window", settings_.trap_window);
   f.set_attr(g, "trap_threshold", settings_.trap_threshold);
+  f.set_attr(g, "trap_cutoff", settings_.trap_cutoff);
   f.set_attr(g, "batches", std::int64_t(settings_.batches));
   f.set_attr(g, "start_time", start_time_);
   f.set_attr(g, "y_bottom", y_bottom_);
@@ -445,6 +468,7 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   settings_.sample_interval = f.attr_double(g, "sample_interval");
   settings_.trap_window = f.attr_double(g, "trap_window");
   settings_.trap_threshold = f.attr_double(g, "trap_threshold");
+  settings_.trap_cutoff = f.attr_double(g, "trap_cutoff");
   settings_.batches = std::size_t(f.attr_int(g, "batches"));
   start_time_ = f.attr_double(g, "start_time");
   y_bottom_ = f.attr_double(g, "y_bottom");

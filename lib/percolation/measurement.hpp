@@ -20,7 +20,14 @@
 // - Trapping. At checks every window/8, a fine is trapped while its vertical displacement
 //   over the trailing window stays below a threshold. An event starts where its first
 //   trapped window starts and lasts to its last trapped check; an event still open when its
-//   pass ends is kept as censored (released = 0).
+//   pass ends is kept as censored (released = 0). A detector of window W sees only stays
+//   longer than W, so the mean of its events follows W; the trapping time reported is
+//   the tail time of the survival curve of the events that start in the band beyond a
+//   cutoff c >= W: from the mean excess duration beyond c (censored events add their
+//   exposure; durations on the check grid taken as geometric), which is the bed's mean
+//   for exponential traps whatever the window. With fewer than
+//   kMinTailEvents released events beyond c there is no trapping beyond the window
+//   (free sifting) and no number is given.
 // - Mean depth below the insertion height against the time since insertion, sampled with
 //   the v_rms samples, over all passes observed at that age: a pass that ended early
 //   (completed or escaped) keeps its last depth for the rest of the run, up to the age of
@@ -79,6 +86,7 @@ struct MeasurementSettings {
   double sample_interval = 0;              // s
   double trap_window = 0;                  // s
   double trap_threshold = 0;               // m
+  double trap_cutoff = 0;                  // s, >= trap_window: where the survival tail starts
   std::size_t batches = 20;                // for the standard errors
   DriftSettings drift;
 };
@@ -92,6 +100,8 @@ struct Results {
   Estimate v_p, v_rms, v_rms_bed;
   double phi = kNaN;                // mean over samples
   double mean_trap_time = kNaN;     // released events that started inside the band
+  Estimate trap_tail;               // tail time beyond the cutoff (s); NaN: no tail
+  std::int64_t n_trap_tail = 0;     // released events beyond the cutoff
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
                n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
@@ -104,6 +114,7 @@ void write_pass_records(h5::File& f, const std::string& group, const std::vector
 class PercolationMeasurement {
  public:
   static constexpr int kWindowChecks = 8;  // trap checks per window
+  static constexpr int kMinTailEvents = 10;
 
   PercolationMeasurement() = default;
   PercolationMeasurement(const MeasurementSettings& settings, std::size_t slots, double start_time,

@@ -51,6 +51,8 @@ void validate(const ShearOptions& o) {
   if (!finite(o.sample_interval) || o.sample_interval < 0) throw Error("--sample-interval must be >= 0 (s)");
   if (!finite(o.trap_window) || !(o.trap_window > 0)) throw Error("--trap-window must be positive");
   if (!finite(o.trap_fraction) || !(o.trap_fraction > 0)) throw Error("--trap-fraction must be positive");
+  if (!finite(o.trap_cutoff) || !(o.trap_cutoff >= 1) || o.trap_cutoff > 1e4)
+    throw Error("--trap-cutoff must be from 1 to 1e4 trap windows");
   if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
   if (!finite(o.drift_lag) || !(o.drift_lag > 0) || o.drift_lag > 1e4)
     throw Error("--drift-lag must be in (0, 1e4] fine collision times");
@@ -91,6 +93,7 @@ std::vector<std::pair<std::string, std::string>> defining_options(const ShearOpt
           {"--sample-interval", num(o.sample_interval)},
           {"--trap-window", num(o.trap_window)},
           {"--trap-fraction", num(o.trap_fraction)},
+          {"--trap-cutoff", num(o.trap_cutoff)},
           {"--fine-skin", num(o.fine_skin)},
           {"--drift-lag", num(o.drift_lag)},
           {"--batches", std::to_string(o.batches)},
@@ -215,6 +218,7 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   // that time, the interval between successive collisions of a fine sifting through pores.
   m.trap_window = o.trap_window * std::sqrt(2 * fine_radius_ / g);
   m.trap_threshold = o.trap_fraction * 2 * fine_radius_;
+  m.trap_cutoff = o.trap_cutoff * m.trap_window;
   m.batches = o.batches;
   // The drift's lags: up to drift_lag fine collision times, in `lags` steps of whole
   // sample intervals.
@@ -397,6 +401,12 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.v_rms_bed_star = m.v_rms_bed / speed;
   m.n_passes = r.n_passes;
   m.mean_trap_time = r.mean_trap_time;
+  m.trap_time = r.trap_tail.value;
+  m.trap_time_stderr = r.trap_tail.standard_error;
+  m.trap_time_star = m.trap_time / std::sqrt(m.d / m.g);
+  m.trap_cutoff = std::max(measurement_.settings().trap_cutoff, measurement_.settings().trap_window);
+  m.n_trap_tail = r.n_trap_tail;
+  m.trapping = std::isfinite(m.trap_time) ? "tail beyond the cutoff" : "none beyond the window";
   m.phi = r.phi;
   m.P0 = s_.overburden_pressure();
   m.restitution_bed_fine = s_.material.pair[int(PairClass::BedFine)].restitution;
@@ -441,7 +451,9 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("D_y_star", m.D_y_star).add("Pe", m.Pe).add("drift_lag_max", m.drift_lag_max, "s")
       .add("v_rms", m.v_rms, "m/s").add("v_rms_star", m.v_rms_star).add("v_rms_star_stderr", m.v_rms_star_stderr)
       .add("v_rms_bed", m.v_rms_bed, "m/s").add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
-      .add("mean_trap_time", m.mean_trap_time, "s").add("phi", m.phi).add("P0", m.P0, "Pa")
+      .add("mean_trap_time", m.mean_trap_time, "s").add("trap_time", m.trap_time, "s")
+      .add("trap_time_stderr", m.trap_time_stderr, "s").add("trap_time_star", m.trap_time_star)
+      .add("trap_cutoff", m.trap_cutoff, "s").add("n_trap_tail", m.n_trap_tail).add("trapping", m.trapping).add("phi", m.phi).add("P0", m.P0, "Pa")
       .add("restitution_bed_fine", m.restitution_bed_fine).add("fine_density", m.fine_density, "kg/m^3")
       .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio).add("dt_bed", m.dt_bed, "s")
       .add("dt_fine", m.dt_fine, "s").add("dt_fraction", m.dt_fraction).add("kappa", m.kappa)
@@ -471,6 +483,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "sample_interval_option", options_.sample_interval);
   f.set_attr(g, "trap_window_option", options_.trap_window);
   f.set_attr(g, "trap_fraction", options_.trap_fraction);
+  f.set_attr(g, "trap_cutoff_option", options_.trap_cutoff);
   f.set_attr(g, "fine_skin_option", options_.fine_skin);
   f.set_attr(g, "drift_lag_option", options_.drift_lag);
   f.set_attr(g, "batches", std::int64_t(options_.batches));
@@ -500,6 +513,7 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   o.sample_interval = f.attr_double(g, "sample_interval_option");
   o.trap_window = f.attr_double(g, "trap_window_option");
   o.trap_fraction = f.attr_double(g, "trap_fraction");
+  o.trap_cutoff = f.attr_double(g, "trap_cutoff_option");
   o.fine_skin = f.attr_double(g, "fine_skin_option");
   o.drift_lag = f.attr_double(g, "drift_lag_option");
   o.batches = std::size_t(f.attr_int(g, "batches"));

@@ -44,6 +44,7 @@ struct ShearOptions {
   double sample_interval = 0;            // s; 0: 0.1 sqrt(d/g)
   double trap_window = 5;                // in units of the fine's collision time sqrt(d_f/g)
   double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
+  double trap_cutoff = 2;                // start of the survival tail, in trap windows (>= 1)
   double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
   std::size_t batches = 20;              // batches of the jackknife standard errors
   double drift_lag = 8;                  // largest lag of the drift estimator, in fine collision times
@@ -64,6 +65,11 @@ struct ShearSummary {
   double D_y = 0, D_y_stderr = 0, D_y_star = 0, Pe = 0, drift_lag_max = 0;
   double v_rms = 0, v_rms_star = 0, v_rms_star_stderr = 0, v_rms_bed = 0, v_rms_bed_star = 0;
   std::int64_t n_passes = 0;
+  // mean_trap_time: the detector's mean (set by its window); trap_time: the survival
+  // curve's tail time beyond the cutoff (NaN with `trapping` "none beyond the window").
+  double trap_time = 0, trap_time_stderr = 0, trap_time_star = 0, trap_cutoff = 0;
+  std::int64_t n_trap_tail = 0;
+  std::string trapping;
   double mean_trap_time = 0, phi = 0, P0 = 0, restitution_bed_fine = 0, fine_density = 0;
   std::string coupling;
   double max_overlap_ratio = 0, dt_bed = 0, dt_fine = 0, dt_fraction = 0, kappa = 0;

@@ -265,7 +265,7 @@ class StudyReport(unittest.TestCase):
         self.assertEqual(len(rows) - 1, len(self.shear))
         static_r2 = [r for r in rows if r[-1] == "shear_R2_static.h5"]
         self.assertEqual(len(static_r2), 1)
-        self.assertIn("no passes", static_r2[0][4])
+        self.assertIn("no passes", static_r2[0][rows[0].index("vp* (transit)")])
 
     def test_study_parameters_come_from_the_files(self):
         params = section(self.report, "Study parameters")
