@@ -107,6 +107,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "Worker threads (accepted; the fits are small and serial)")
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress lines on stderr (warnings stay)");
   app.set_config("--config", "", "CLI11 config file (TOML/INI); command-line options win");
 
   stg.output_options({"table"});
@@ -131,10 +133,12 @@ int main(int argc, char** argv) {
     for (const auto& f : files)
       if (!std::filesystem::is_regular_file(f)) throw percola::Error("--in " + f + ": file not found");
     const auto inputs = percola::fit::read_fit_inputs(files);
-    std::cerr << "percola-fit: read " << files.size() << " file(s)\n";
+    static std::ostream sink(nullptr);
+    std::ostream& info = quiet ? sink : std::cerr;
+    info << "percola-fit: read " << files.size() << " file(s)\n";
     for (const auto& f : inputs.runs_without_passes)
-      std::cerr << "percola-fit: note: " << f << " has no fine passes (vp* undefined); left out of the fits\n";
-    std::cerr << "percola-fit: " << inputs.shear_points.size() << " shear point(s), "
+      info << "percola-fit: note: " << f << " has no fine passes (vp* undefined); left out of the fits\n";
+    info << "percola-fit: " << inputs.shear_points.size() << " shear point(s), "
               << inputs.throats_tables.size() << " throats table(s); fitting\n";
     const auto study = percola::fit::fit_study(inputs, settings);
     for (const auto& w : study.warnings) std::cerr << "percola-fit: warning: " << w << "\n";
@@ -152,7 +156,7 @@ int main(int argc, char** argv) {
       std::remove(out_path.c_str());
       throw;
     }
-    std::cerr << "percola-fit: wrote " << out_path << " and " << table_path << "\n";
+    info << "percola-fit: wrote " << out_path << " and " << table_path << "\n";
     std::cout << percola::fit::summary_json(study) << std::endl;
   });
 }

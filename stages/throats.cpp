@@ -46,6 +46,12 @@ double parse_size_ratio(const std::string& text) {
 std::string json_number(double v) { return io::json_number(v, 12); }
 using io::json_string;
 
+// A stream that discards what it is given (--quiet).
+std::ostream& null_stream() {
+  static std::ostream sink(nullptr);
+  return sink;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -96,6 +102,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "Worker threads (accepted; the triangulation is sequential)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress lines on stderr");
   app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
 
   if (const auto rc = stg.parse(argc, argv)) return *rc;
@@ -126,20 +134,21 @@ int main(int argc, char** argv) {
     const ConstrictionDefinition other = options.constriction == ConstrictionDefinition::tangent
                                              ? ConstrictionDefinition::in_facet
                                              : ConstrictionDefinition::tangent;
-    std::cerr << "percola-throats: " << in << ": " << bed.size() << " particles, d = " << bed.d
+    std::ostream& info = quiet ? null_stream() : std::cerr;
+    info << "percola-throats: " << in << ": " << bed.size() << " particles, d = " << bed.d
               << " m; " << to_string(options.triangulation) << " triangulation, band "
               << band_low << " h .. " << band_high << " h; " << to_string(options.constriction)
               << " constriction\n";
 
     const FacetCensus census = band_facets(bed, options);
-    std::cerr << "percola-throats: " << census.facets.size() << " facets in the band from "
+    info << "percola-throats: " << census.facets.size() << " facets in the band from "
               << census.n_bed << " bed and " << census.n_wall << " wall particles ("
               << census.n_vertices << " vertices with images); left out: "
               << census.n_rejected_wall << " next to walls, " << census.n_rejected_hull
               << " on the hull\n";
     const double n_counted = static_cast<double>(std::max<std::size_t>(census.facets.size(), 1));
     const double fraction_centre_outside = static_cast<double>(census.n_centre_outside) / n_counted;
-    std::cerr << "percola-throats: tangent circle centred outside its triangle on "
+    info << "percola-throats: tangent circle centred outside its triangle on "
               << census.n_centre_outside << " facets (" << fraction_centre_outside
               << "); tangent fell back to in-facet on " << census.n_tangent_fallback << "\n";
 

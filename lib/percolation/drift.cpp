@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 
 #include "core/error.hpp"
 
@@ -23,26 +22,6 @@ double slope(const std::vector<double>& x, const std::vector<double>& y) {
   for (std::size_t i = 0; i < x.size(); ++i)
     if (std::isfinite(y[i])) sxy += (x[i] - mx) * (y[i] - my), sxx += (x[i] - mx) * (x[i] - mx);
   return sxx > 0 ? sxy / sxx : kNaN;
-}
-
-// A value and its delete-one-group jackknife error. `value(g)` is the estimate without
-// group g (g = -1: with every group).
-Estimate jackknife(std::size_t groups, const std::function<double(int)>& value) {
-  Estimate e;
-  e.value = value(-1);
-  e.batches = groups;
-  if (groups < 2 || !std::isfinite(e.value)) {
-    e.standard_error = kNaN;
-    return e;
-  }
-  std::vector<double> leave(groups);
-  double mean = 0;
-  for (std::size_t g = 0; g < groups; ++g) mean += leave[g] = value(int(g));
-  mean /= double(groups);
-  double ss = 0;
-  for (double v : leave) ss += (v - mean) * (v - mean);
-  e.standard_error = std::sqrt(double(groups - 1) / double(groups) * ss);
-  return e;
 }
 
 }  // namespace

@@ -15,39 +15,44 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 template <std::size_t K, class Estimator>
 Estimate batch_jackknife(const std::vector<std::array<double, K>>& parts, std::size_t batches,
                          Estimator estimator) {
-  Estimate e;
   const std::size_t n = parts.size();
-  e.samples = n;
   std::array<double, K> total{};
   for (const auto& p : parts)
     for (std::size_t c = 0; c < K; ++c) total[c] += p[c];
-  e.value = n > 0 ? estimator(total) : kNaN;
   const std::size_t B = std::min(batches, n);
-  e.batches = B;
-  if (B < 2) {
-    e.standard_error = kNaN;
-    return e;
-  }
-  std::vector<double> leave_one_out(B);
-  for (std::size_t b = 0; b < B; ++b) {
+  Estimate e = jackknife(B, [&](int b) {
+    if (b < 0) return n > 0 ? estimator(total) : kNaN;
     // Batch b holds samples [b n / B, (b + 1) n / B): sizes differ by at most one.
     std::array<double, K> batch{};
-    for (std::size_t i = b * n / B; i < (b + 1) * n / B; ++i)
+    for (std::size_t i = std::size_t(b) * n / B; i < std::size_t(b + 1) * n / B; ++i)
       for (std::size_t c = 0; c < K; ++c) batch[c] += parts[i][c];
     std::array<double, K> rest{};
     for (std::size_t c = 0; c < K; ++c) rest[c] = total[c] - batch[c];
-    leave_one_out[b] = estimator(rest);
-  }
-  double mean = 0;
-  for (double v : leave_one_out) mean += v;
-  mean /= double(B);
-  double ss = 0;
-  for (double v : leave_one_out) ss += (v - mean) * (v - mean);
-  e.standard_error = std::sqrt(double(B - 1) / double(B) * ss);
+    return estimator(rest);
+  });
+  e.samples = n;
   return e;
 }
 
 }  // namespace
+
+Estimate jackknife(std::size_t groups, const std::function<double(int)>& value) {
+  Estimate e;
+  e.value = value(-1);
+  e.batches = groups;
+  if (groups < 2) {
+    e.standard_error = kNaN;
+    return e;
+  }
+  std::vector<double> leave_one_out(groups);
+  double mean = 0;
+  for (std::size_t g = 0; g < groups; ++g) mean += leave_one_out[g] = value(int(g));
+  mean /= double(groups);
+  double ss = 0;
+  for (double v : leave_one_out) ss += (v - mean) * (v - mean);
+  e.standard_error = std::sqrt(double(groups - 1) / double(groups) * ss);
+  return e;
+}
 
 Estimate ratio_of_sums(const std::vector<double>& numerator, const std::vector<double>& denominator,
                        std::size_t batches) {

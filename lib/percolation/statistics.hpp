@@ -11,6 +11,7 @@
 // the correlation time are nearly independent, so correlations inside a batch cost no
 // honesty; B = 20 by default.
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 namespace percola::percolation {
@@ -27,6 +28,11 @@ struct Estimate {
 // denominator carry no weight and are skipped. NaN value when no entry carries weight.
 Estimate ratio_of_sums(const std::vector<double>& numerator, const std::vector<double>& denominator,
                        std::size_t batches);
+
+// The delete-one-group jackknife of an estimate over `groups` contiguous groups:
+// value(-1) is the estimate from every group, value(g) the estimate without group g; the
+// error is sqrt((G-1)/G sum (value(g) - mean)^2), NaN with fewer than two groups.
+Estimate jackknife(std::size_t groups, const std::function<double(int)>& value);
 
 // Root mean square about the mean, sqrt(S2/N - (S1/N)^2), from per-sample aggregates in
 // time order: count n_i, sum of values s1_i, sum of squares s2_i (each fine or bed particle
