@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include "io/format.hpp"
+
 namespace percola {
 
 namespace {
@@ -119,7 +121,7 @@ void InvariantGuard::check(const System& s, bool force) {
     if (!is_integrated(p.kind_of(k))) continue;
     if (p.y[k] < s.box.y_bottom - p.radius[k] || p.y[k] > s.top.y + p.radius[k])
       throw InvariantViolation(where(s, k) + " has left the gap between the walls (y_bottom " +
-                               std::to_string(s.box.y_bottom) + ", top " + std::to_string(s.top.y) + " m)" + at() +
+                               io::number(s.box.y_bottom) + ", top " + io::number(s.top.y) + " m)" + at() +
                                "; likely cause: it tunnelled through a wall plane (timestep too large for its speed)");
   }
   // Energy sanity in an undriven scene.
@@ -136,7 +138,7 @@ void InvariantGuard::check(const System& s, bool force) {
     largest_elastic_ = std::max(largest_elastic_, s.elastic_energy());
     const double allowed = o_.energy_tolerance * energy_scale_ + kVerletEnergyFraction * largest_elastic_;
     if (e - lowest_energy_ > allowed)
-      throw InvariantViolation("the total energy of an undriven scene grew by " + std::to_string((e - lowest_energy_) / energy_scale_) +
+      throw InvariantViolation("the total energy of an undriven scene grew by " + io::number((e - lowest_energy_) / energy_scale_) +
                                " N m g d" + at() + "; likely cause: the timestep is too large for the contact stiffness");
   }
 }

@@ -7,6 +7,7 @@
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
 #include "io/hdf5_file.hpp"
+#include "io/format.hpp"
 
 namespace percola {
 
@@ -217,8 +218,8 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
   else if (r.converged)
     r.message = "phi lies above the range at the P0 floor: not P0-controlled at this shear rate";
   else
-    r.message = "the phi range was not reached; closest window phi " + std::to_string(st.best_phi) +
-                " at P0 " + std::to_string(st.best_P0) + " Pa";
+    r.message = "the phi range was not reached; closest window phi " + io::number(st.best_phi) +
+                " at P0 " + io::number(st.best_P0) + " Pa";
   return r;
 }
 

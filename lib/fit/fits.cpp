@@ -11,6 +11,7 @@
 
 #include "core/error.hpp"
 #include "fit/models.hpp"
+#include "io/format.hpp"
 
 namespace percola::fit {
 namespace {
@@ -24,7 +25,7 @@ void require_usable_errors(const std::vector<Measurement>& points, const std::st
                   " is not finite");
     if (!(p.y_stderr > 0))
       throw Error((p.source.empty() ? std::string("a point") : p.source) + ": " + quantity +
-                  " has a standard error of " + std::to_string(p.y_stderr) +
+                  " has a standard error of " + io::number(p.y_stderr) +
                   "; a weighted fit needs a positive one (run more passes)");
   }
 }

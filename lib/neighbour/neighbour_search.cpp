@@ -8,6 +8,7 @@
 #include "core/error.hpp"
 #include "core/material.hpp"
 #include "neighbour/simd.hpp"
+#include "io/format.hpp"
 
 namespace percola {
 
@@ -226,7 +227,7 @@ void build_pair_list(const std::vector<double>& x, const std::vector<double>& y,
   }
   const double cut = 2 * rmax + g.skin;
   if (g.Lx < 2 * cut || g.Lz < 2 * cut)
-    throw Error("periodic box too small: Lx and Lz must be at least " + std::to_string(2 * cut) +
+    throw Error("periodic box too small: Lx and Lz must be at least " + io::number(2 * cut) +
                 " m (twice the largest interaction range)");
   const int ncx = std::max(1, int(g.Lx / cut));
   const int ncz = std::max(1, int(g.Lz / cut));

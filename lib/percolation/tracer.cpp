@@ -9,6 +9,7 @@
 
 #include "core/error.hpp"
 #include "neighbour/simd.hpp"
+#include "io/format.hpp"
 
 namespace percola::percolation {
 
@@ -505,7 +506,7 @@ void TracerFines::advance(const System& s, const BedStepStart& start) {
     bound = bed_path_bound(s, start);  // now relative to the step's end
   }
   if (bound >= 0.5 * skin_)
-    throw Error("tracer: bed particles move " + std::to_string(bound) +
+    throw Error("tracer: bed particles move " + io::number(bound) +
                 " m in one bed step, more than half the fines' neighbour skin; raise --fine-skin");
 
   const double h = fine_dt_, half = 0.5 * h;

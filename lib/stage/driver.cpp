@@ -18,6 +18,7 @@
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
+#include "io/format.hpp"
 #include "io/json.hpp"
 #include "io/provenance.hpp"
 #include "io/stage.hpp"
@@ -34,11 +35,7 @@ std::string one_line(const std::string& text) {
   return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
 }
 
-std::string number(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+std::string number(double v) { return io::number(v); }
 
 // ---- validators ----------------------------------------------------------------------------
 namespace {

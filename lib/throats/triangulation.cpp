@@ -18,6 +18,7 @@
 #include <utility>
 
 #include "core/error.hpp"
+#include "io/format.hpp"
 
 namespace percola::throats {
 
@@ -342,7 +343,7 @@ FacetCensus band_facets(const Bed& bed, const ThroatOptions& options) {
   for (double margin = options.image_margin_over_d * bed.d;; margin *= 2) {
     if (margin > max_margin)
       throw Error("the periodic triangulation could not be closed within an image margin of " +
-                  std::to_string(max_margin / bed.d) + " d; the bed is too sparse");
+                  io::number(max_margin / bed.d) + " d; the bed is too sparse");
     periodic.make_images(margin);
     const bool closed = options.triangulation == TriangulationKind::regular
                             ? census_of<Regular>(periodic, out)

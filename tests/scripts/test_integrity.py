@@ -26,11 +26,9 @@ seconds, `--resume` continues from it, and a finished run removes it.
 Run: `PERCOLA_BIN_DIR=build/bin /usr/bin/python3 tests/scripts/test_integrity.py`.
 """
 
-import hashlib
+import functools
 import os
-import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,71 +36,19 @@ import time
 import h5py
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BIN = os.environ.get("PERCOLA_BIN_DIR", os.path.join(REPO, "build", "bin"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from stage_harness import (BED_SIZE, CHECKPOINTS, EQUILIBRATE, SHEAR, TINY_BED, Tally, error_problems,  # noqa: E402
+                           require_executables, sha256)
+import stage_harness  # noqa: E402
+
 TIMEOUT = 60  # s per run
 MIN_KILL_POINTS = 30
 MAX_RENAMED = 16  # renamed:k is tried up to this k (the runs commit ~6 files)
 SKIPPED_ATTRIBUTES = {"wall_seconds", "slurm_job_id", "slurm_step_id", "resumed"}  # on / and /summary
 
-TINY_BED = ["--lx", "3", "--lz", "3", "--height", "4"]
 COMMON = ["--quiet", "--threads", "1"]
 
-
-# ---- running stages ------------------------------------------------------------------------
-
-def exe(stage):
-    return os.path.join(BIN, "percola-" + stage)
-
-
-class Result:
-    def __init__(self, cmd, rc, stdout, stderr, elapsed, fault=None):
-        self.cmd, self.rc, self.stdout, self.stderr, self.elapsed, self.fault = cmd, rc, stdout, stderr, elapsed, fault
-
-    def describe(self):
-        tail = self.stderr.strip().splitlines()[-3:]
-        fault = f"PERCOLA_FAULT={self.fault} " if self.fault else ""
-        return f"rc={self.rc} in {self.elapsed:.2f} s; cmd: {fault}{' '.join(self.cmd)}; stderr: {tail}"
-
-
-def run(stage, args, fault=None, timeout=TIMEOUT):
-    env = dict(os.environ)
-    env.pop("PERCOLA_FAULT", None)
-    if fault:
-        env["PERCOLA_FAULT"] = fault
-    cmd = [exe(stage)] + list(args)
-    t0 = time.monotonic()
-    try:
-        p = subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=timeout, env=env)
-        rc, out, err = p.returncode, p.stdout, p.stderr
-    except subprocess.TimeoutExpired as e:
-        rc, out, err = "timeout", str(e.stdout or ""), str(e.stderr or "")
-    except OSError as e:
-        rc, out, err = f"cannot run ({e})", "", ""
-    return Result(cmd, rc, out, err, time.monotonic() - t0, fault)
-
-
-def error_line_problems(stage, r, names=()):
-    """[] when r is exit 1 with one `percola-<stage>: error: ` line naming each of `names`."""
-    problems = []
-    if r.rc != 1:
-        problems.append(f"exit status {r.rc}, expected 1")
-    lines = r.stderr.splitlines()
-    prefix = f"percola-{stage}: error: "
-    if len(lines) != 1 or not lines[0].startswith(prefix):
-        problems.append(f"stderr has {len(lines)} line(s), expected exactly one starting {prefix!r}")
-    elif any(len(l) >= 400 for l in lines):
-        problems.append("an error line of 400 characters or more")
-    for name in names:
-        word = re.compile(r"(?<![A-Za-z0-9_-])(--)?" + re.escape(name) + r"(?![A-Za-z0-9_])")
-        if not any(word.search(l) for l in lines):
-            problems.append(f"the error does not name the option {name!r}")
-    return problems
-
-
-def sha256(path):
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+run = functools.partial(stage_harness.run, timeout=TIMEOUT)
 
 
 # ---- comparing outputs ---------------------------------------------------------------------
@@ -174,28 +120,6 @@ def h5_differences(path_a, path_b, ignore_out_in_config=False, attributes=True, 
     return diffs[:limit] + ([f"... and {len(diffs) - limit} more"] if len(diffs) > limit else [])
 
 
-# ---- the tally -----------------------------------------------------------------------------
-
-class Tally:
-    def __init__(self):
-        self.passed = self.failed = 0
-
-    def record(self, name, problems, detail=""):
-        if problems:
-            self.failed += 1
-            print(f"FAIL  {name}\n      " + "; ".join(problems) + (f"\n      {detail}" if detail else ""), flush=True)
-        else:
-            self.passed += 1
-            print(f"ok    {name}", flush=True)
-
-    def guard(self, name, fn):
-        """Runs fn(); an exception is one failure named `name`."""
-        try:
-            fn()
-        except Exception as e:  # noqa: BLE001 - reported, the other sections still run
-            self.record(name, [f"{type(e).__name__}: {e}"])
-
-
 # ---- the stages under test -----------------------------------------------------------------
 
 def clock_step(path):
@@ -215,12 +139,16 @@ class Stage:
         self.input_path = input_path
         os.makedirs(folder, exist_ok=True)
 
-    def args(self, extra=(), quiet=True):
-        a = self.physics_args + ["--out", self.out, "--resume", "--threads", "1"] + (["--quiet"] if quiet else [])
+    def args(self, extra=(), quiet=True, replace=()):
+        """The command; `replace`: (option, new value) pairs changing the physics arguments' values."""
+        physics = list(self.physics_args)
+        for old, new in replace:
+            physics[physics.index(old) + 1] = new
+        a = physics + ["--out", self.out, "--resume", "--threads", "1"] + (["--quiet"] if quiet else [])
         return a + list(extra)
 
-    def run(self, extra=(), fault=None, quiet=True):
-        return run(self.name, self.args(extra, quiet), fault)
+    def run(self, extra=(), fault=None, quiet=True, replace=()):
+        return run(self.name, self.args(extra, quiet, replace), fault=fault)
 
     def clean(self):
         for n in os.listdir(self.dir):
@@ -237,22 +165,18 @@ def make_stages(root):
     os.makedirs(inputs)
     bed, bed2, eq = (os.path.join(inputs, n) for n in ("bed.h5", "bed_seed2.h5", "eq.h5"))
     problems = []
-    for stage, args in (("prepare", TINY_BED + ["--seed", "1", "--out", bed]),
-                        ("prepare", TINY_BED + ["--seed", "2", "--out", bed2]),
-                        ("equilibrate", ["--in", bed, "--out", eq, "--gamma-dot", "5", "--spinup-strain", "0.2",
-                                         "--window-strain", "0.1", "--verify-strain", "0.3", "--max-windows", "10"])):
+    for stage, args in (("prepare", TINY_BED + ["--out", bed]),
+                        ("prepare", BED_SIZE + ["--seed", "2", "--out", bed2]),
+                        ("equilibrate", ["--in", bed, "--out", eq] + EQUILIBRATE)):
         r = run(stage, args + COMMON)
         if r.rc != 0:
-            problems.append(f"making the input {args[-1]} failed: {r.describe()}")
-    # Cadences: prepare settles in ~0.52 s, equilibrate shears ~0.2 s, shear runs 0.3 s.
+            problems.append(f"making the input {args[args.index('--out') + 1]} failed: {r.describe()}")
     stages = [
-        Stage("prepare", os.path.join(root, "prepare"), TINY_BED + ["--seed", "1", "--checkpoint-every", "0.1"]),
+        Stage("prepare", os.path.join(root, "prepare"), TINY_BED + ["--checkpoint-every", CHECKPOINTS["prepare"]]),
         Stage("equilibrate", os.path.join(root, "equilibrate"),
-              ["--in", bed, "--gamma-dot", "5", "--spinup-strain", "0.2", "--window-strain", "0.1",
-               "--verify-strain", "0.3", "--max-windows", "10", "--checkpoint-every", "0.04"], bed),
+              ["--in", bed] + EQUILIBRATE + ["--checkpoint-every", CHECKPOINTS["equilibrate"]], bed),
         Stage("shear", os.path.join(root, "shear"),
-              ["--in", eq, "--R", "3", "--coupling", "tracer", "--passes", "3", "--max-time", "0.3",
-               "--active-fines", "2", "--checkpoint-every", "0.06"], eq),
+              ["--in", eq] + SHEAR + ["--checkpoint-every", CHECKPOINTS["shear"]], eq),
     ]
     return stages, problems, dict(bed=bed, bed2=bed2, eq=eq)
 
@@ -368,16 +292,8 @@ def refused_resume(tally, stage, name, replace, names=()):
             tally.record(name, problems, r.describe())
             return
         digest = sha256(stage.ckpt)
-        saved = stage.physics_args
-        stage.physics_args = list(saved)
-        for old, new in replace:
-            i = stage.physics_args.index(old)
-            stage.physics_args[i + 1] = new
-        try:
-            r = stage.run()
-        finally:
-            stage.physics_args = saved
-        problems = error_line_problems(stage.name, r, names)
+        r = stage.run(replace=replace)
+        problems = error_problems(stage.name, r, names, quiet=True)
         if os.path.exists(stage.out):
             problems.append("an output was written")
         if not os.path.isfile(stage.ckpt):
@@ -397,15 +313,7 @@ def accepted_resume(tally, stage, name, replace=(), extra=(), quiet=True, ref=No
         if problems:
             tally.record(name, problems, r.describe())
             return
-        saved = stage.physics_args
-        stage.physics_args = list(saved)
-        for old, new in replace:
-            i = stage.physics_args.index(old)
-            stage.physics_args[i + 1] = new
-        try:
-            r = stage.run(extra=extra, quiet=quiet)
-        finally:
-            stage.physics_args = saved
+        r = stage.run(extra=extra, quiet=quiet, replace=replace)
         problems = [] if r.rc == 0 else [f"exit status {r.rc}, expected 0"]
         if not os.path.isfile(stage.out):
             problems.append("no output")
@@ -449,11 +357,7 @@ def config_replay(tally, stage, ref, folder):
 def main():
     t0 = time.monotonic()
     tally = Tally()
-    missing = [s for s in ("prepare", "equilibrate", "shear") if not os.access(exe(s), os.X_OK)]
-    if missing:
-        print(f"FAIL  stage executables missing in {BIN}: {missing} (build them, or set PERCOLA_BIN_DIR)")
-        print("0 passed, 1 failed")
-        sys.exit(1)
+    require_executables(("prepare", "equilibrate", "shear"))
     root = tempfile.mkdtemp(prefix="percola_integrity_")
     try:
         stages, problems, beds = make_stages(root)
@@ -507,9 +411,7 @@ def main():
                 config_replay(tally, s, refs[s.name], replay_dir)
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    print(f"({time.monotonic() - t0:.1f} s)")
-    print(f"{tally.passed} passed, {tally.failed} failed")
-    sys.exit(1 if tally.failed else 0)
+    tally.finish(t0)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,15 @@
+#pragma once
+// Numbers in messages: 6 significant digits, never the 300 digits of a huge value printed
+// in fixed notation.
+#include <cstdio>
+#include <string>
+
+namespace percola::io {
+
+inline std::string number(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+}  // namespace percola::io
