@@ -2,7 +2,7 @@
 // of the benchmark), at one timestep fraction of the Rayleigh time:
 //  (i)  a head-on binary Hertz collision of two bed spheres (d = 5 mm) at 1 m/s: restitution
 //       error (measured - e) / e, which this damping law makes exactly zero in continuous
-//       time (SPEC section 3), and contact-time error against the same collision at a
+//       time (docs/model.md, "Contact law"), and contact-time error against the same collision at a
 //       reference fraction (0.002), both averaged over impact phases within a step (as
 //       tests/engine/test_collision.cpp does; the phase error changes sign);
 //  (ii) the largest relative energy drift of an elastic, frictionless gas of 500 spheres

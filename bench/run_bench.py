@@ -1230,7 +1230,7 @@ def write_markdown(res, out, notes_path):
     L.append("")
     L.append(f"Check of the phi measurement: on the start state the script's phi is {an['phi_at_start_python']:.6f}, "
              f"percola's own {an['phi_at_start_percola']:.6f}.\n")
-    L.append("Remaining differences in the contact law and set-up (percola's choices are SPEC section 3):\n")
+    L.append("Remaining differences in the contact law and set-up (percola's choices are docs/model.md, section Contact law):\n")
     L.append("- Lever arm of the tangential force: LIGGGHTS takes the contact point at r_i - delta/2 from each "
              "centre (torque and the spin term of the relative velocity), percola at r_i.")
     L.append("- Effective mass of a contact with a top-wall sphere: LIGGGHTS uses that sphere's own mass (fix move "

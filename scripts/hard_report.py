@@ -215,7 +215,7 @@ def main():
             "(nothing grows). mu = 0 packs to phi = %.3f, random close packing as a frictionless packing should, and mu = 1 "
             "looser. With e_bf = 1.0 no fine reached the band in the short run, so its vp* is undefined (the stage says so). "
             "At e -> 0 the damping coefficient stays finite (beta -> -1), so nothing is singular; the timestep error of the "
-            "restitution is largest at small e (SPEC section 3: 5–14 %% at e = 0.2 for 0.2 t_R), which the engine tests measure."
+            "restitution is largest at small e (docs/model.md, section Contact law: 5–14 %% at e = 0.2 for 0.2 t_R), which the engine tests measure."
             % (math.log(0.05) / math.sqrt(math.log(0.05) ** 2 + math.pi ** 2), beds[2][1]["phi"]))
 
     # ---- row 4: the throat narrower than the fine ----------------------------------------

@@ -1,4 +1,4 @@
-"""Reading the percola stage outputs (SPEC section 10) for the study figures and report.
+"""Reading the percola stage outputs (docs/model.md, section Stages and files) for the study figures and report.
 
 Only the HDF5 files are read: the root attributes every stage writes (`stage`,
 `format_version`, `percola_version`, `config`), the `/summary` attributes, and the few

@@ -1,5 +1,5 @@
 """The study report (report.md): parameters, runs, beds, pore throats, fitted parameters and
-the comparison with the published numbers (SPEC section 9).
+the comparison with the published numbers (docs/model.md, section Published results).
 
 Used by scripts/figures.py, which writes the figures and then this report; everything
 here reads the Study that scripts/percola_h5.py loaded from the HDF5 files.
@@ -126,7 +126,7 @@ def fit_joint_power_law(groups, x_of, y_of, err_of, x_min, min_per_group=2):
 
 
 def fluctuation_law(study):
-    """vrms* = D_R gd*^s for gd* >= 0.4 (SPEC 9: vrms* proportional to gd*)."""
+    """vrms* = D_R gd*^s for gd* >= 0.4 (docs/model.md, section Published results: vrms* proportional to gd*)."""
     return fit_joint_power_law(
         study.groups, lambda r: r.gamma_dot_star, lambda r: r.v_rms_star, lambda r: r.v_rms_star_stderr, 0.4
     )
@@ -198,7 +198,7 @@ def passing_probability_at(study, R, definition="tangent"):
         return None, "no throats-stage file"
     if not tables:
         return None, "no plain-Delaunay throats file (only " + ", ".join(sorted({t.triangulation for t in study.throats})) + ")"
-    # P_p is nearly shear-independent only for gd* <~ 0.1 (SPEC 9): prefer the beds sheared so.
+    # P_p is nearly shear-independent only for gd* <~ 0.1 (docs/model.md, section Published results): prefer the beds sheared so.
     slow = [t for t in tables if study.bed_for(t.source) is not None
             and study.bed_for(t.source).file.num("gamma_dot_star") <= 0.1]
     tables = slow or tables
@@ -733,7 +733,7 @@ def fits_section(study, law_vrms):
 def comparison_section(study, law_vrms):
     rows = comparisons(study, law_vrms)
     text = ["## Comparison with the published study\n",
-            "The published numbers (SPEC section 9) carry no error bars: each is taken as exact to half a unit of its "
+            "The published numbers (docs/model.md, section Published results) carry no error bars: each is taken as exact to half a unit of its "
             "last digit (0.17 means 0.17 ± 0.005; the exponents are exactly 1). A number agrees when "
             "|this study − published| <= 2 sigma, with sigma² the sum of the two squared errors; a fitted parameter's "
             "error is the larger of its unscaled and chi2-scaled standard errors.\n",

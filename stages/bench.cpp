@@ -21,7 +21,7 @@
 using namespace percola;
 
 int main(int argc, char** argv) {
-  CLI::App app{"percola-bench: time the DEM engine on the default scene (SPEC sections 1-2), on a checkpoint or on a LIGGGHTS dump"};
+  CLI::App app{"percola-bench: time the DEM engine on the default scene (docs/model.md, sections Units and Scene and walls), on a checkpoint or on a LIGGGHTS dump"};
   std::uint64_t steps = 2000, settle_steps = 20000, sample_every = 100;
   int threads = 1;
   double gamma_dot = 5.0, kappa = 1.0, youngs = 0, poisson = -2, skin = 0, skin_m = 0, dt_fraction = 0, dt = 0;

@@ -1,4 +1,4 @@
-// percola-fit: fits the SPEC section 8 models to shear- and throats-stage outputs and
+// percola-fit: fits the docs/model.md, "Fitted models" models to shear- and throats-stage outputs and
 // writes the parameters with errors (HDF5, Markdown table, JSON summary line).
 // Read, fit, write: the models and fits live in lib/fit.
 #include <glob.h>

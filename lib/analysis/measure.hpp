@@ -1,5 +1,5 @@
 #pragma once
-// Measurements on a System (SPEC section 6).
+// Measurements on a System (docs/model.md, "Measurements").
 #include <vector>
 
 #include "integrate/system.hpp"

@@ -1,5 +1,5 @@
 #pragma once
-// The Hertz-Mindlin contact law of SPEC section 3 (LIGGGHTS `hertz` with
+// The Hertz-Mindlin contact law of docs/model.md, "Contact law" (LIGGGHTS `hertz` with
 // `tangential history`): Hertz normal spring with viscous damping that returns the
 // restitution e exactly in continuous time, a Mindlin tangential spring whose history is
 // projected (never rescaled) onto the tangent plane, and the Coulomb test on the spring

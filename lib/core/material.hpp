@@ -1,5 +1,5 @@
 #pragma once
-// Material per particle kind and contact parameters per pair of kinds (SPEC sections 1, 3).
+// Material per particle kind and contact parameters per pair of kinds (docs/model.md, "Units" and "Contact law").
 #include <array>
 #include <cmath>
 #include <string>
@@ -55,7 +55,7 @@ struct MaterialTable {
   std::array<KindMaterial, kNumKinds> kind{};
   std::array<PairParameters, kNumPairClasses> pair{};
 
-  // SPEC section 3: 1/Y* and 1/G* from both kinds; beta from e.
+  // docs/model.md, "Contact law": 1/Y* and 1/G* from both kinds; beta from e.
   ContactLaw law(Kind a, Kind b) const {
     ContactLaw L;
     const int c = pair_class(a, b);
@@ -81,7 +81,7 @@ struct MaterialTable {
   void set_all_density(double rho) { for (auto& k : kind) k.density = rho; }
 };
 
-// Rayleigh time of a sphere (SPEC section 4): pi r sqrt(rho/G) / (0.1631 nu + 0.8766).
+// Rayleigh time of a sphere (docs/model.md, "Integration"): pi r sqrt(rho/G) / (0.1631 nu + 0.8766).
 inline double rayleigh_time(double radius, double density, double youngs, double poisson) {
   const double G = youngs / (2 * (1 + poisson));
   return M_PI * radius * std::sqrt(density / G) / (0.1631 * poisson + 0.8766);

@@ -1,5 +1,5 @@
 #pragma once
-// Structure-of-arrays particle store with stable ids (SPEC section 10 kinds).
+// Structure-of-arrays particle store with stable ids (kinds as in docs/model.md, "Stages and files").
 // Positions are kept inside the periodic box [0, Lx) x [0, Lz) at neighbour-list builds
 // (between builds they may drift out by less than the skin); image counters keep the
 // unwrapped coordinates recoverable.

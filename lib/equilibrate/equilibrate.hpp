@@ -1,6 +1,6 @@
 #pragma once
 // Finding the overburden pressure P0 that holds the band's volume fraction in a target
-// range under steady shear (SPEC sections 2 and 6).
+// range under steady shear (docs/model.md, "Scene and walls" and "Measurements").
 //
 // The run is cut into windows of equal strain. After a spin-up, each window's mean phi
 // drives a search on log P0 (a secant step once two measured windows bracket or lean on

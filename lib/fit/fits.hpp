@@ -1,5 +1,5 @@
 #pragma once
-// Weighted least-squares fits of the SPEC section 8 models (solved with Ceres).
+// Weighted least-squares fits of the docs/model.md, "Fitted models" models (solved with Ceres).
 //
 // Every fit minimises chi^2 = sum ((model - data) / stderr)^2. Parameter errors come from
 // ceres::Covariance of that problem, i.e. the inverse of J^T J with the measurement

@@ -1,6 +1,6 @@
 #pragma once
 // What percola-fit reads: one point per shear-stage output file and P_p(R) tables from
-// throats-stage outputs (file contracts in SPEC section 10 and the fit issue), checked
+// throats-stage outputs (file contracts in docs/model.md, "Stages and files"), checked
 // for NaN and for self-consistency so that a bad file is named rather than misfitted.
 #include <cstdint>
 #include <string>
@@ -30,7 +30,7 @@ struct ShearPoint {
   bool is_static() const { return gamma_dot == 0.0; }
 };
 
-// P_p(R) of one throats-stage file (SPEC 7): the fraction of constrictions wider than d/R.
+// P_p(R) of one throats-stage file (docs/model.md, "Pore throats"): the fraction of constrictions wider than d/R.
 struct PassingProbabilityTable {
   std::string source;
   double d = 0;                       // bed diameter the table was measured for (m)

@@ -1,6 +1,6 @@
 #pragma once
-// The percolation-velocity models of SPEC section 8 (Gao et al., Letter Eqs. 2 and 3,
-// and the high-shear power laws), in the dimensionless variables of SPEC section 1:
+// The percolation-velocity models of docs/model.md, "Fitted models" (Gao et al., Letter Eqs. 2 and 3,
+// and the high-shear power laws), in the dimensionless variables of docs/model.md, "Units":
 // gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d).
 // Plain functions of doubles; the fits in fits.hpp use templated copies of the same
 // expressions for automatic differentiation.
@@ -63,7 +63,7 @@ inline double universal_v_p_ratio(double rescaled_rate) {
   return trapping_factor(1.0 / rescaled_rate);
 }
 
-// High-shear laws (SPEC 8): vp* = A_R gd*^-a (gd* >= 0.4), vp* = B_R vrms*^-b (vrms* >= 0.4).
+// High-shear laws (docs/model.md, "Fitted models"): vp* = A_R gd*^-a (gd* >= 0.4), vp* = B_R vrms*^-b (vrms* >= 0.4).
 inline double power_law(double prefactor, double exponent, double x) {
   return prefactor * std::pow(x, -exponent);
 }

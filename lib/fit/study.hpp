@@ -1,5 +1,5 @@
 #pragma once
-// The whole fit of a study (SPEC section 8): shear points grouped by R (and by d, g and
+// The whole fit of a study (docs/model.md, "Fitted models"): shear points grouped by R (and by d, g and
 // the bed-fine restitution where they differ), P_p(R) from throats tables, c1 from the
 // default law or from static runs, then per group the low-shear c2 fit and the peak, and
 // across groups the joint high-shear power laws.
@@ -18,7 +18,7 @@ struct FitSettings {
   bool c1_from_static = false;
   // Upper gd* of the low-shear points; default: the gd* of each group's measured maximum.
   std::optional<double> low_shear_max_gamma_dot_star;
-  // Lower ends of the high-shear ranges (SPEC 8: both 0.4).
+  // Lower ends of the high-shear ranges (docs/model.md, "Fitted models": both 0.4).
   double high_shear_min_gamma_dot_star = 0.4;
   double high_shear_min_v_rms_star = 0.4;
 };

@@ -829,7 +829,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
         planes_.top_fx[k] = planes_.top_fy[k] = planes_.top_fz[k] = 0;
       }
       fy -= m * g;
-      // SPEC section 2: F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x), bed only.
+      // docs/model.md, "Scene and walls": F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x), bed only.
       if (kind == Kind::Bed && kgd != 0)
         fx += kgd * m * (params.gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
     }

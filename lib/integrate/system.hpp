@@ -16,7 +16,7 @@
 
 namespace percola {
 
-// The periodic box and the fixed bottom plane (SPEC section 2).
+// The periodic box and the fixed bottom plane (docs/model.md, "Scene and walls").
 struct Box {
   double Lx = 0, Lz = 0;   // m
   double y_bottom = 0;     // bottom wall plane (m)
@@ -95,7 +95,7 @@ class System {
     for (std::uint64_t k = 0; k < n; ++k) step();
   }
 
-  // dt = fraction * Rayleigh time of the smallest integrated particle (SPEC section 4).
+  // dt = fraction * Rayleigh time of the smallest integrated particle (docs/model.md, "Integration").
   double rayleigh_timestep(double fraction) const;
   void set_timestep_fraction(double fraction);
 

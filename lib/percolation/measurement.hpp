@@ -1,5 +1,5 @@
 #pragma once
-// What the shear stage measures about its fines (SPEC section 6), fed one step at a time
+// What the shear stage measures about its fines (docs/model.md, "Measurements"), fed one step at a time
 // with heights and velocities; it knows nothing of how the fines are integrated.
 //
 // - Passes. A pass is one insertion of a fine. Its band residence (time and vertical

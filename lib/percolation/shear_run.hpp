@@ -1,14 +1,14 @@
 #pragma once
-// One shear-stage run (SPEC sections 5-6): fines of diameter d/R dropped, one after the
+// One shear-stage run (docs/model.md, "Fines" and "Measurements"): fines of diameter d/R dropped, one after the
 // other, into a sheared (or static) bed, recorded through the measurement band and
 // re-inserted at the top, until a number of passes or a simulated time is reached.
 //
-// Coupling (SPEC section 5):
+// Coupling (docs/model.md, "Fines"):
 // - two-way: the fines are System particles of kind Fine, pushing back on the bed; the
 //   whole System steps at the fine's timestep (the smallest integrated particle's).
 // - tracer: the bed steps alone at its own timestep; the fines are sub-cycled against it
 //   (tracer.hpp), feel it and do not act on it.
-// Insertion (SPEC section 5): centre 1.01 fine radii below the top plane, at a uniformly
+// Insertion (docs/model.md, "Fines"): centre 1.01 fine radii below the top plane, at a uniformly
 // random (x, z) (the System's generator) where the fine overlaps no bed or wall particle,
 // x velocity the top wall's prescribed one, no vertical or spanwise velocity, no spin.
 #include <cstdint>
@@ -54,7 +54,7 @@ struct ShearOptions {
 // Throws a one-line Error naming the first bad option.
 void validate(const ShearOptions& o);
 
-// The /summary attributes and the JSON line (SPEC section 10; lib/fit/inputs.cpp reads them).
+// The /summary attributes and the JSON line (docs/model.md, "Stages and files"; lib/fit/inputs.cpp reads them).
 struct ShearSummary {
   double R = 0, d = 0, g = 0, gamma_dot = 0, gamma_dot_star = 0;
   // v_p: the band-transit estimator, comparable with the Letter's; v_d: the bulk drift from
@@ -75,7 +75,7 @@ struct ShearSummary {
   double max_overlap_ratio = 0, dt_bed = 0, dt_fine = 0, dt_fraction = 0, kappa = 0;
   double wall_seconds = 0;
   std::string slurm_job_id;
-  // Counts of SPEC section 6 and the run's extent.
+  // Counts of docs/model.md, "Measurements" and the run's extent.
   std::int64_t n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0, n_escaped = 0,
                n_inside_at_end = 0, n_trap_events = 0;
   double simulated_time = 0;
@@ -87,7 +87,7 @@ void write_summary(h5::File& f, const ShearSummary& s);
 std::string summary_json(const ShearSummary& s);
 
 // A centre for a fine of radius r just below the top plane where it overlaps no bed or wall
-// particle (SPEC section 5), drawn with `rng`; throws if none is found.
+// particle (docs/model.md, "Fines"), drawn with `rng`; throws if none is found.
 struct InsertionPoint {
   double x = 0, y = 0, z = 0;
 };

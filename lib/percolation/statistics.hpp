@@ -1,5 +1,5 @@
 #pragma once
-// Estimators with standard errors that stay honest for correlated samples (SPEC section 6).
+// Estimators with standard errors that stay honest for correlated samples (docs/model.md, "Measurements").
 //
 // Both estimators below are nonlinear in sums over samples (a ratio of sums, the root of
 // a variance), and neighbouring samples are correlated: fines in the bed at the same time

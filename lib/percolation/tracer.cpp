@@ -131,7 +131,7 @@ void TracerFines::configure(const System& s, std::size_t count, double r, double
   if (!(max_fine_dt > 0) || !(s.params.dt > 0)) throw Error("tracer: timesteps must be positive");
   interpolation_ = interpolation;
   skin_ = skin;
-  // An integer number of sub-steps tiles each bed step exactly (SPEC section 5).
+  // An integer number of sub-steps tiles each bed step exactly (docs/model.md, "Fines").
   substeps_ = std::max<std::int64_t>(1, std::int64_t(std::ceil(s.params.dt / max_fine_dt - 1e-9)));
   fine_dt_ = s.params.dt / double(substeps_);
   for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &ref_x_,

@@ -1,5 +1,5 @@
 #pragma once
-// Tracer coupling of fines (SPEC section 5): the bed forces act on the fines, the fines do
+// Tracer coupling of fines (docs/model.md, "Fines"): the bed forces act on the fines, the fines do
 // not act on the bed. The bed keeps its own timestep; each bed step is tiled exactly by an
 // integer number of fine sub-steps (velocity Verlet, the System's scheme), during which a
 // fine meets the bed particles, the wall particles and the two planes where they are

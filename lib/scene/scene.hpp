@@ -1,5 +1,5 @@
 #pragma once
-// Building the default scene of SPEC sections 1-2: two wall planes with random
+// Building the default scene of docs/model.md, "Units" and "Scene and walls": two wall planes with random
 // monolayers of bed-sized spheres, and a loose bed inserted without overlap between them
 // (a jittered lattice), ready to settle under gravity.
 #include <cstdint>
@@ -19,7 +19,7 @@ struct SceneConfig {
   double fill_fraction = 0.58;   // bed particles = fill * Lx Lz H / mean volume
   double wall_coverage = 0.5;    // fraction of each plane covered by its random monolayer
   std::uint64_t seed = 1;
-  MaterialTable material;        // defaults of SPEC section 1
+  MaterialTable material;        // defaults of docs/model.md, "Units"
   double dt_fraction = 0.2;
   double skin = 0.2;             // in d
   double gamma_dot = 0;          // 1/s

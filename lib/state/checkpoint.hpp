@@ -1,5 +1,5 @@
 #pragma once
-// Checkpoints: the complete state of a System in HDF5 (SPEC section 10 layout), so that a
+// Checkpoints: the complete state of a System in HDF5 (docs/model.md, "Stages and files" layout), so that a
 // run split by a checkpoint continues bit for bit as the unsplit run. Writing is atomic
 // (temporary file, then rename).
 #include <string>

@@ -1,4 +1,4 @@
-// Binary collisions against the continuous-time Hertz law (SPEC section 3): the contact
+// Binary collisions against the continuous-time Hertz law (docs/model.md, "Contact law"): the contact
 // duration of an elastic impact and the restitution coefficient, which this damping law
 // returns exactly in continuous time, so that what a run measures differs from e only by
 // a first-order time-stepping error.

@@ -1,4 +1,4 @@
-// The tangential law on a held contact (SPEC section 3): the spring k_t |xi| follows the
+// The tangential law on a held contact (docs/model.md, "Contact law"): the spring k_t |xi| follows the
 // imposed displacement exactly until it reaches mu |F_n|; then the force is capped at
 // mu |F_n| with no damping while sliding; sticking resumes when the ramp reverses.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// The saddle test (SPEC section 4): a fine of diameter d/20 placed tangent to two touching
+// The saddle test (docs/model.md, "Integration"): a fine of diameter d/20 placed tangent to two touching
 // frozen spheres of diameter d, slightly off the saddle point, under gravity. Physically
 // it rolls off and falls; the conventional scheme's tangential history, built from a
 // half-step velocity but a full-step normal, can glue it to the saddle.

@@ -1,4 +1,4 @@
-// Joint high-shear power laws (SPEC 8): one prefactor per R, one exponent for all R, on
+// Joint high-shear power laws (docs/model.md, "Fitted models"): one prefactor per R, one exponent for all R, on
 // synthetic vp* = A_R / gd* and vp* = B_R / vrms* with noise (the published a = b = 1).
 #include <gtest/gtest.h>
 
@@ -14,7 +14,7 @@ namespace {
 
 const std::vector<double> kSizeRatios = {2, 3, 4, 5, 6};
 double true_prefactor(double R) { return 0.01 * std::sqrt(R); }
-double fluctuation_slope(double R) { return 0.5 + 0.1 * R; }  // vrms* = k_R gd* (SPEC 9)
+double fluctuation_slope(double R) { return 0.5 + 0.1 * R; }  // vrms* = k_R gd* (docs/model.md, "Published results")
 constexpr double kRelativeNoise = 0.05;
 
 struct Synthetic {

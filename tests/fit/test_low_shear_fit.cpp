@@ -15,9 +15,9 @@ namespace {
 
 struct SyntheticCase {
   double R;
-  double passing_probability;  // SPEC 9: 0.17 (R = 2) rising to 0.93 (R = 6)
+  double passing_probability;  // docs/model.md, "Published results": 0.17 (R = 2) rising to 0.93 (R = 6)
   double c2;                   // decreasing with R, as in the Letter's Fig. 2 inset
-  double peak_gamma_dot_star;  // SPEC 9: the peak moves from 0.14 (R = 2) to 0.03 (R = 6.5)
+  double peak_gamma_dot_star;  // docs/model.md, "Published results": the peak moves from 0.14 (R = 2) to 0.03 (R = 6.5)
 };
 
 const std::vector<SyntheticCase> kCases = {{2.0, 0.17, 6.0, 0.14},

@@ -1,5 +1,5 @@
 // The model functions against the Letter's Eqs. 2 and 3 written out directly, and their
-// limits (SPEC 8): P_p -> 1 gives v_p = v_ps, small gd* gives v_p ~ d gamma_dot.
+// limits (docs/model.md, "Fitted models"): P_p -> 1 gives v_p = v_ps, small gd* gives v_p ~ d gamma_dot.
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// Peak of vp* against gd* (SPEC 8): a local parabola in ln gd* and its propagated error.
+// Peak of vp* against gd* (docs/model.md, "Fitted models"): a local parabola in ln gd* and its propagated error.
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// Tracer against two-way coupling on the same sheared bed (SPEC section 5: the tracer's
+// Tracer against two-way coupling on the same sheared bed (docs/model.md, "Fines": the tracer's
 // error must be measured against two-way, per R), in the small bed sheared at gd* = 0.1.
 //
 // R = 5, the check, long enough that every standard error is below 10 % of its

@@ -1,4 +1,4 @@
-// No heating (SPEC section 5): a fine resting in a loaded, slowly sheared bed must not heat
+// No heating (docs/model.md, "Fines"): a fine resting in a loaded, slowly sheared bed must not heat
 // up in the tracer coupling. Its sub-steps meet the bed where the bed is inside each bed
 // step (cubic Hermite of the integrator's start and end states), so its vertical velocity
 // fluctuations stay those of the two-way coupling.

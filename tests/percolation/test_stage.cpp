@@ -1,4 +1,4 @@
-// percola-shear end to end (SPEC section 10): the output layout the fit stage and users'
+// percola-shear end to end (docs/model.md, "Stages and files"): the output layout the fit stage and users'
 // scripts rely on, bit-for-bit resume after a SIGKILL, and one-line errors with no output
 // file for bad input. The same resume in process, for both couplings, without a kill.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// Static beds (gamma_dot = 0), SPEC sections 6 and 9:
+// Static beds (gamma_dot = 0), docs/model.md, "Measurements" and "Published results":
 // - above the free-sifting threshold (R = 8) every fine crosses the band, at the static
 //   percolation velocity v_ps* = c1 = 0.09 sqrt(R) of the published study;
 // - below it (R = 3) fines are trapped within a few bed diameters of the top: the mean

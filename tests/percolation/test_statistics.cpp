@@ -1,4 +1,4 @@
-// The batch-jackknife standard errors (SPEC section 6: "all reported with standard
+// The batch-jackknife standard errors (docs/model.md, "Measurements": "all reported with standard
 // errors"): for independent samples they reproduce the textbook error of a ratio and of an
 // RMS; for correlated samples they grow with the correlation as the exact variance of the
 // mean does, where a naive per-sample error would not.

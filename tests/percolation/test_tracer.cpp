@@ -1,4 +1,4 @@
-// The tracer integrator against the engine itself (SPEC section 5):
+// The tracer integrator against the engine itself (docs/model.md, "Fines"):
 // - a fine bouncing on a frozen sphere and the bottom plane follows the same trajectory as
 //   the same fine integrated by the System (two-way), where the bed's reaction does not
 //   matter (infinitely heavy);
