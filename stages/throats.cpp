@@ -63,16 +63,17 @@ int main(int argc, char** argv) {
   app.set_help_flag("--help", "Print this help and exit");
   stage::Stage stg("throats", app);
   std::string in, out;
-  std::vector<std::string> ratio_text = {"2", "3", "4", "5", "6", "6.5", "7"};
+  std::vector<std::string> ratio_lists = {"2,3,4,5,6,6.5,7"};
   bool regular = false;
   std::string constriction_text = "tangent";
   double band_low = 0.2, band_high = 0.8, histogram_top = 0;
   int bins = 50, threads = 1;
   app.add_option("--in", in, "Checkpoint to analyse (HDF5; any percola stage output)")->required();
   app.add_option("--out", out, "Output file (HDF5); written only when complete")->required();
-  app.add_option("--R", ratio_text,
+  // Each argument (or config-file array item) split here: an empty item (--R 2,,3 or
+  // --R ,) is an error, not dropped.
+  app.add_option("--R", ratio_lists,
                  "Size ratios R = d / d_f (dimensionless) at which to report P_p, comma separated")
-      ->delimiter(',')
       ->capture_default_str();
   app.add_flag("--regular", regular,
                "Use the regular triangulation weighted by radius^2 (m^2) instead of plain Delaunay");
@@ -113,6 +114,14 @@ int main(int argc, char** argv) {
     // The R list, with each R's text kept as given: it names the JSON keys and attributes.
     std::vector<std::string> ratio_keys;
     std::vector<double> ratios;
+    std::vector<std::string> ratio_text;
+    for (const auto& list : ratio_lists)
+      for (std::size_t start = 0;;) {
+        const auto comma = list.find(',', start);
+        ratio_text.push_back(list.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
     for (const auto& t : ratio_text) {
       const std::string key = trim(t);
       if (key.empty()) throw Error("--R: an empty size ratio in the list (write e.g. --R 2,3,6.5)");
