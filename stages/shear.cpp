@@ -91,7 +91,6 @@ int main(int argc, char** argv) {
     std::optional<ShearRun> run;
     if (const auto f = stg.open_checkpoint(resume)) {
       run.emplace(ShearRun::from_checkpoint(*f));
-      run->check_resume_compatible(o);
       run->set_run_length(o.passes, o.max_time);
       run->set_threads(o.threads);
       stg.note("resuming from " + stg.checkpoint_path() + " at " + stage::number(run->elapsed()) + " s (" +
