@@ -6,7 +6,10 @@ mean beside the survival tail time, with each tail time's distance from their me
 combined standard errors.
 
     bench/trapping_windows.py --bin build/bin --eq eq-gd0.03.h5 --eq eq-gd0.1.h5 --out DIR
-        [--R 3] [--windows 2.5,5,10] [--cutoffs 1,2] [--max-time 8] [--fines 48] [--reuse]
+        [--R 3] [--windows 2.5,5,10] [--cutoffs 2,4] [--max-time 8] [--fines 48] [--reuse]
+
+The stage raises each cutoff to the tail time itself where that is longer; the table gives
+the cutoff used.
 """
 import argparse
 import json
@@ -37,28 +40,45 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--R", type=float, default=3)
     ap.add_argument("--windows", default="2.5,5,10")
-    ap.add_argument("--cutoffs", default="1,2")
+    ap.add_argument("--cutoffs", default="2,4")
     ap.add_argument("--max-time", type=float, default=8)
     ap.add_argument("--fines", type=int, default=48)
     ap.add_argument("--reuse", action="store_true", help="read the JSON lines of earlier runs in --out")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    print("| gd* | W (t_c) | cutoff (W) | detector mean t* | tail time t* | SE | tail events | from the mean (comb. SE) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("Times in fine collision times t_c = sqrt(d_f/g).\n")
+    print("| gd* | W (t_c) | cutoff asked (W) | cutoff used (t_c) | detector mean | tail time | SE | tail events "
+          "| from the others' mean (comb. SE) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for eq in args.eq:
         rows = []
         for w in args.windows.split(","):
             for c in args.cutoffs.split(","):
                 rows.append((w, c, run(args, eq, w, c)))
-        unit = math.sqrt(rows[0][2]["d"] / rows[0][2]["g"])
+        unit = math.sqrt(rows[0][2]["d"] / rows[0][2]["R"] / rows[0][2]["g"])
         tails = [(r["trap_time"], r["trap_time_stderr"]) for _, _, r in rows if r["trap_time"] is not None]
-        mean = sum(t for t, _ in tails) / len(tails) if tails else math.nan
+
+        def from_others(t, se):
+            """Distance from the inverse-variance mean of the other tail times, in combined SE."""
+            others = [(u, e) for u, e in tails if (u, e) != (t, se)]
+            if not others:
+                return math.nan
+            w = [1 / e ** 2 for _, e in others]
+            mean = sum(wi * u for wi, (u, _) in zip(w, others)) / sum(w)
+            return (t - mean) / math.hypot(se, 1 / math.sqrt(sum(w)))
         for w, c, r in rows:
             t, se = r["trap_time"], r["trap_time_stderr"]
-            z = "n/a" if t is None else f"{(t - mean) / math.hypot(se, se / math.sqrt(len(tails))):+.2f}"
-            tail = "none beyond the window" if t is None else f"{t / unit:.3f}"
-            print(f"| {r['gamma_dot_star']:.3g} | {w} | {c} | {r['mean_trap_time'] / unit:.3f} | {tail} | "
-                  f"{'' if se is None else f'{se / unit:.3f}'} | {r['n_trap_tail']} | {z} |")
+            z = "n/a" if t is None else f"{from_others(t, se):+.2f}"
+            tail = r["trapping"] if t is None else f"{t / unit:.2f}"
+            print(f"| {r['gamma_dot_star']:.3g} | {w} | {c} | {r['trap_cutoff'] / unit:.2f} | "
+                  f"{r['mean_trap_time'] / unit:.2f} | {tail} | {'' if se is None else f'{se / unit:.2f}'} | "
+                  f"{r['n_trap_tail']} | {z} |")
+        pairs = [(abs(a[0] - b[0]) / math.hypot(a[1], b[1]), i, j) for i, a in enumerate(tails)
+                 for j, b in enumerate(tails) if i < j]
+        if pairs:
+            z, i, j = max(pairs)
+            print(f"\nLargest pairwise difference: {z:.2f} combined SE (tail times {tails[i][0] / unit:.2f} and "
+                  f"{tails[j][0] / unit:.2f}), over {len(tails)} tail times.\n")
     return 0
 
 

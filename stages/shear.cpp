@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
   CLI::App app{"percola-shear: fines percolating through a sheared bed of large spheres"};
   stage::Stage stg("shear", app);
   ShearOptions o;
-  std::string in, out, coupling = "two-way", integrator;
+  std::string in, out, coupling = "two-way", integrator, trap_frame = "cage";
   double gamma_dot = 0, P0 = 0, kappa = 0, dt_fraction = 0, fine_density = 0, restitution = 0, friction = 0;
   std::uint64_t seed = 0;
   double checkpoint_every = 0, overlap_bound = 0;
@@ -53,8 +53,11 @@ int main(int argc, char** argv) {
   app.add_option("--sample-interval", o.sample_interval, "interval of the v_rms, phi and depth samples (s); 0: 0.1 sqrt(d/g); at most 1e7 samples over --max-time")->capture_default_str()->check(non_negative(1e6));
   app.add_option("--trap-window", o.trap_window, "trapping window, in units of the fine's collision time sqrt(d_f/g)")->capture_default_str()->check(positive(1e6));
   app.add_option("--trap-fraction", o.trap_fraction, "trapped while the vertical displacement over the window is below this, in d_f")->capture_default_str()->check(positive(1e6));
+  app.add_option("--trap-exit", o.trap_exit, "a trapped fine is released when it is this far from where it was trapped, in d_f (>= --trap-fraction)")->capture_default_str()->check(positive(1e6));
   app.add_option("--trap-cutoff", o.trap_cutoff, "start of the trapping-time tail, in trap windows (>= 1): the reported "
                  "trapping time is the mean excess duration of the events beyond it")->capture_default_str()->check(between(1, 1e4));
+  app.add_option("--trap-frame", trap_frame, "cage: the displacement is the fine's less that of the 4 bed particles nearest to it "
+                 "(a trapped fine moves with its cage); box: the fine's own")->capture_default_str()->check(CLI::IsMember({"cage", "box"}));
   app.add_option("--drift-lag", o.drift_lag, "largest lag of the bulk-drift estimator v_d, in fine collision times sqrt(d_f/g); "
                  "a completed pass's fine is followed this long before re-insertion")->capture_default_str()->check(positive(1e4));
   app.add_option("--fine-skin", o.fine_skin, "tracer: fine-bed neighbour skin, in d (raised to cover the bed's fastest motion)")->capture_default_str()->check(positive(10));
@@ -76,6 +79,7 @@ int main(int argc, char** argv) {
     auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count(); };
     stg.claim_output(out, {in});
     o.coupling = parse_coupling(coupling);
+    o.trap_frame = parse_trap_frame(trap_frame);
     if (app.count("--gamma-dot")) o.gamma_dot = gamma_dot;
     if (app.count("--P0")) o.overburden_pressure = P0;
     if (app.count("--kappa")) o.kappa = kappa;

@@ -106,6 +106,7 @@ void PercolationMeasurement::open(std::size_t k, double t, double y, double lo, 
   sl = Slot{};
   sl.window_t.assign(kWindowSize, 0.0);
   sl.window_y.assign(kWindowSize, 0.0);
+  sl.window_frame.assign(kWindowSize, 0.0);
   sl.pass.index = inserted_++;
   sl.pass.slot = std::int32_t(k);
   sl.pass.insert_time = t;
@@ -184,27 +185,33 @@ bool PercolationMeasurement::trap_check_due(double t) const {
   return t - start_time_ >= double(next_trap_check_) * settings_.trap_window / kWindowChecks;
 }
 
-void PercolationMeasurement::trap_check(std::size_t k, double t, double y, double lo, double hi) {
+void PercolationMeasurement::trap_check(std::size_t k, double t, double y, double y_frame, double lo,
+                                        double hi) {
   Slot& sl = slots_[k];
   if (sl.extension) return;
   sl.window_t[sl.window_head] = t;
   sl.window_y[sl.window_head] = y;
+  sl.window_frame[sl.window_head] = y_frame;
   sl.window_head = (sl.window_head + 1) % kWindowSize;
   sl.window_count = std::min(sl.window_count + 1, kWindowSize);
   if (sl.window_count < kWindowSize) return;
   // Full: the entry at the head is the oldest, one window back.
   const double t_old = sl.window_t[sl.window_head], y_old = sl.window_y[sl.window_head];
-  const bool still = std::abs(y - y_old) < settings_.trap_threshold;
-  if (still) {
-    if (!sl.trapped) {
-      sl.trapped = true;
-      sl.trap_start = t_old;
-      sl.trap_height = y_old - y_bottom_;
-      sl.trap_in_band = y_old >= lo && y_old <= hi;
-    }
+  const double frame_old = sl.window_frame[sl.window_head];
+  // Hysteresis: an event starts on a still window and lasts while the fine stays within the
+  // exit distance of where it started, so its end is not set by the window.
+  if (sl.trapped && std::abs(y_frame - sl.trap_frame) < settings_.trap_exit) {
     sl.trap_last = t;
-  } else {
-    end_trap(k, true);
+    return;
+  }
+  if (sl.trapped) end_trap(k, true);
+  if (std::abs(y_frame - frame_old) < settings_.trap_threshold) {
+    sl.trapped = true;
+    sl.trap_start = t_old;
+    sl.trap_height = y_old - y_bottom_;
+    sl.trap_in_band = y_old >= lo && y_old <= hi;
+    sl.trap_frame = frame_old;
+    sl.trap_last = t;
   }
 }
 
@@ -319,23 +326,35 @@ Results PercolationMeasurement::results(double t_end) const {
     // Durations lie on the check grid (spacing delta = window / 8), so the excess beyond the
     // cutoff is geometric, not exponential: the mean excess m of the events at or beyond
     // the cutoff gives the exponential's mean as delta / ln(1 + delta / m) (m itself for
-    // delta -> 0); censored events add their exposure, not an event.
-    const double cutoff = std::max(settings_.trap_cutoff, settings_.trap_window);
+    // delta -> 0); censored events add their exposure, not an event. The cutoff is raised
+    // to the tail time itself where that is longer (a fixed point, reached in a few
+    // rounds), so that a faster population of short stays has decayed by e before it.
     const double delta = settings_.trap_window / kWindowChecks;
-    double exposure = 0;
-    for (const auto& e : r.traps)
-      if (e.in_band && e.duration > cutoff - 0.5 * delta) {
-        exposure += std::max(0.0, e.duration - cutoff);
-        r.n_trap_tail += e.released;
-      }
-    r.trap_tail.samples = std::size_t(r.n_trap_tail);
-    if (r.n_trap_tail >= kMinTailEvents) {
-      const double m = exposure / double(r.n_trap_tail);
-      r.trap_tail.value = m > 0 ? delta / std::log1p(delta / m) : 0.0;
-      r.trap_tail.standard_error = r.trap_tail.value / std::sqrt(double(r.n_trap_tail));
-    } else {
-      r.trap_tail.value = r.trap_tail.standard_error = kNaN;
+    auto tail = [&](double cutoff, std::int64_t& events) {
+      double exposure = 0;
+      events = 0;
+      for (const auto& e : r.traps)
+        if (e.in_band && e.duration > cutoff - 0.5 * delta) {
+          exposure += std::max(0.0, e.duration - cutoff);
+          events += e.released;
+        }
+      if (events < kMinTailEvents) return kNaN;
+      const double m = exposure / double(events);
+      return m > 0 ? delta / std::log1p(delta / m) : 0.0;
+    };
+    std::int64_t beyond_window = 0;
+    tail(settings_.trap_window, beyond_window);
+    r.trap_beyond_window = beyond_window >= kMinTailEvents;
+    double cutoff = std::max(settings_.trap_cutoff, settings_.trap_window);
+    double value = tail(cutoff, r.n_trap_tail);
+    for (int round = 0; round < 50 && std::isfinite(value) && value > cutoff; ++round) {
+      cutoff = value;
+      value = tail(cutoff, r.n_trap_tail);
     }
+    r.trap_tail_cutoff = cutoff;
+    r.trap_tail.samples = std::size_t(r.n_trap_tail);
+    r.trap_tail.value = value;
+    r.trap_tail.standard_error = std::isfinite(value) ? value / std::sqrt(double(r.n_trap_tail)) : kNaN;
   }
 
   // v_rms over passes (their sample aggregates), in order of band entry.
@@ -411,6 +430,7 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   f.set_attr(g, "sample_interval", settings_.sample_interval);
   f.set_attr(g, "trap_window", settings_.trap_window);
   f.set_attr(g, "trap_threshold", settings_.trap_threshold);
+  f.set_attr(g, "trap_exit", settings_.trap_exit);
   f.set_attr(g, "trap_cutoff", settings_.trap_cutoff);
   f.set_attr(g, "batches", std::int64_t(settings_.batches));
   f.set_attr(g, "start_time", start_time_);
@@ -424,24 +444,27 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
 
   std::vector<PassRecord> open;
   std::vector<std::int32_t> flags;  // entered, inside, trapped, trap_in_band, head, count, extension, its samples
-  std::vector<double> trap_state;   // last_height, trap_start, trap_last, trap_height
-  std::vector<double> window;       // t then y, kWindowSize each
+  std::vector<double> trap_state;   // last_height, trap_start, trap_last, trap_height, trap_frame
+  std::vector<double> window;       // t, y, then the frame's y, kWindowSize each
   for (const auto& sl : slots_) {
     open.push_back(sl.pass);
     for (int v : {int(sl.entered), int(sl.inside), int(sl.trapped), int(sl.trap_in_band),
                   int(sl.window_head), int(sl.window_count), int(sl.extension), int(sl.extension_samples)})
       flags.push_back(v);
-    for (double v : {sl.last_height, sl.trap_start, sl.trap_last, sl.trap_height}) trap_state.push_back(v);
+    for (double v : {sl.last_height, sl.trap_start, sl.trap_last, sl.trap_height, sl.trap_frame}) trap_state.push_back(v);
     for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_t.empty() ? 0 : sl.window_t[i]);
     for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_y.empty() ? 0 : sl.window_y[i]);
+    for (int i = 0; i < kWindowSize; ++i) window.push_back(sl.window_frame.empty() ? 0 : sl.window_frame[i]);
   }
   const std::size_t n = slots_.size();
   write_pass_records(f, g + "/open", open);
   f.write(g + "/slot_flags", flags,
           "1 (entered, inside, trapped, trap_in_band, window head, count, extension, extension samples)",
           {n, std::size_t(kSlotFlags)});
-  f.write(g + "/slot_state", trap_state, "m, s, s, m (last height, trap start, last trapped check, trap height)", {n, 4});
-  f.write(g + "/slot_window", window, "s then m (trap-check times and heights)", {n, 2 * std::size_t(kWindowSize)});
+  f.write(g + "/slot_state", trap_state,
+          "m, s, s, m, m (last height, trap start, last trapped check, trap height, its detector-frame height)", {n, 5});
+  f.write(g + "/slot_window", window, "s, m, m (trap-check times, heights, heights in the detector's frame)",
+          {n, 3 * std::size_t(kWindowSize)});
 
   std::vector<double> start, duration, height;
   std::vector<std::int32_t> released, in_band;
@@ -468,6 +491,7 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   settings_.sample_interval = f.attr_double(g, "sample_interval");
   settings_.trap_window = f.attr_double(g, "trap_window");
   settings_.trap_threshold = f.attr_double(g, "trap_threshold");
+  settings_.trap_exit = f.attr_double(g, "trap_exit");
   settings_.trap_cutoff = f.attr_double(g, "trap_cutoff");
   settings_.batches = std::size_t(f.attr_int(g, "batches"));
   start_time_ = f.attr_double(g, "start_time");
@@ -483,7 +507,7 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   const auto flags = f.read_int32(g + "/slot_flags");
   const auto state = f.read_doubles(g + "/slot_state");
   const auto window = f.read_doubles(g + "/slot_window");
-  if (flags.size() != kSlotFlags * n || state.size() != 4 * n || window.size() != 2 * kWindowSize * n)
+  if (flags.size() != kSlotFlags * n || state.size() != 5 * n || window.size() != 3 * kWindowSize * n)
     throw Error(f.path() + ": inconsistent fine slot datasets");
   slots_.assign(n, {});
   for (std::size_t k = 0; k < n; ++k) {
@@ -494,11 +518,12 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
     sl.trapped = fl[2] != 0, sl.trap_in_band = fl[3] != 0;
     sl.window_head = fl[4], sl.window_count = fl[5];
     sl.extension = fl[6] != 0, sl.extension_samples = fl[7];
-    sl.last_height = state[4 * k], sl.trap_start = state[4 * k + 1];
-    sl.trap_last = state[4 * k + 2], sl.trap_height = state[4 * k + 3];
-    const double* w = window.data() + 2 * kWindowSize * k;
+    sl.last_height = state[5 * k], sl.trap_start = state[5 * k + 1];
+    sl.trap_last = state[5 * k + 2], sl.trap_height = state[5 * k + 3], sl.trap_frame = state[5 * k + 4];
+    const double* w = window.data() + 3 * kWindowSize * k;
     sl.window_t.assign(w, w + kWindowSize);
     sl.window_y.assign(w + kWindowSize, w + 2 * kWindowSize);
+    sl.window_frame.assign(w + 2 * kWindowSize, w + 3 * kWindowSize);
     if (sl.window_head < 0 || sl.window_head >= kWindowSize) throw Error(f.path() + ": damaged trap window");
   }
 

@@ -17,17 +17,19 @@
 //   strongly correlated, different passes nearly independent, as for v_p). The same for
 //   the bed particles inside the band, with the jackknife over contiguous blocks of
 //   samples in time.
-// - Trapping. At checks every window/8, a fine is trapped while its vertical displacement
-//   over the trailing window stays below a threshold. An event starts where its first
-//   trapped window starts and lasts to its last trapped check; an event still open when its
-//   pass ends is kept as censored (released = 0). A detector of window W sees only stays
-//   longer than W, so the mean of its events follows W; the trapping time reported is
-//   the tail time of the survival curve of the events that start in the band beyond a
-//   cutoff c >= W: from the mean excess duration beyond c (censored events add their
-//   exposure; durations on the check grid taken as geometric), which is the bed's mean
-//   for exponential traps whatever the window. With fewer than
-//   kMinTailEvents released events beyond c there is no trapping beyond the window
-//   (free sifting) and no number is given.
+// - Trapping (docs/model.md, "Trapping time"). Checks fall every window/8. In the
+//   detector's frame (the fine's height less its cage's accumulated vertical displacement,
+//   shear_run.hpp, or its plain height), an event starts on a still window, a displacement
+//   over the trailing window below the threshold, and runs from that window's start while
+//   the fine stays within the exit distance of where it started, to its last check there;
+//   an event still open when its pass ends is kept as censored (released = 0). The
+//   window decides which stays are seen (those longer than W), not how long they last.
+//   The trapping time reported is the tail time of the survival curve of the events that
+//   start in the band, beyond a cutoff c >= W raised to the tail time itself where that is
+//   longer: from the mean excess duration beyond c (censored events add their exposure;
+//   durations on the check grid taken as geometric). With fewer than kMinTailEvents
+//   released events beyond W there is no trapping beyond the window (free sifting), and
+//   with fewer beyond c too few events; neither gives a number.
 // - Mean depth below the insertion height against the time since insertion, sampled with
 //   the v_rms samples, over all passes observed at that age: a pass that ended early
 //   (completed or escaped) keeps its last depth for the rest of the run, up to the age of
@@ -85,7 +87,8 @@ struct MeasurementSettings {
   double band_low = 0.2, band_high = 0.8;  // fractions of h above the bottom plane
   double sample_interval = 0;              // s
   double trap_window = 0;                  // s
-  double trap_threshold = 0;               // m
+  double trap_threshold = 0;               // m: an event starts when the window's displacement is below it
+  double trap_exit = 0;                    // m: and ends when the fine is this far from where it started
   double trap_cutoff = 0;                  // s, >= trap_window: where the survival tail starts
   std::size_t batches = 20;                // for the standard errors
   DriftSettings drift;
@@ -102,6 +105,8 @@ struct Results {
   double mean_trap_time = kNaN;     // released events that started inside the band
   Estimate trap_tail;               // tail time beyond the cutoff (s); NaN: no tail
   std::int64_t n_trap_tail = 0;     // released events beyond the cutoff
+  double trap_tail_cutoff = kNaN;   // s: the cutoff used (the requested one, or the tail time if longer)
+  bool trap_beyond_window = false;  // at least kMinTailEvents released events outlasted the window
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
                n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
@@ -140,7 +145,10 @@ class PercolationMeasurement {
   // Schedules (sample and trap-check times are t_start + n * interval).
   bool sample_due(double t) const;
   bool trap_check_due(double t) const;
-  void trap_check(std::size_t k, double t, double y, double lo, double hi);
+  // y: the fine's height (absolute); y_frame: its height in the detector's frame, the
+  // fine's height less its cage's accumulated vertical displacement (shear_run.hpp), or y.
+  void trap_check(std::size_t k, double t, double y, double y_frame, double lo, double hi);
+  void trap_check(std::size_t k, double t, double y, double lo, double hi) { trap_check(k, t, y, y, lo, hi); }
   void finish_trap_checks(double t);  // advances the trap-check schedule past t
   // One sample: the vertical velocity of each slot's fine that is inside the band, the
   // aggregates over the bed particles inside the band, and the band's volume fraction.
@@ -175,10 +183,11 @@ class PercolationMeasurement {
     std::int32_t extension_samples = 0;
     double last_height = 0;  // m above the bottom plane, at the last step
     // Trapping: the last kWindowChecks + 1 checks (ring buffer) and the open event.
-    std::vector<double> window_t, window_y;
+    std::vector<double> window_t, window_y, window_frame;
     std::int32_t window_head = 0, window_count = 0;
     bool trapped = false, trap_in_band = false;
     double trap_start = 0, trap_last = 0, trap_height = 0;
+    double trap_frame = 0;  // the detector-frame height where the open event started
   };
   void end_trap(std::size_t k, bool released);
 

@@ -1,6 +1,8 @@
 #include "percolation/shear_run.hpp"
 
 #include <algorithm>
+#include <array>
+#include <limits>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -21,6 +23,14 @@ Coupling parse_coupling(const std::string& name) {
   if (name == "two-way") return Coupling::TwoWay;
   if (name == "tracer") return Coupling::Tracer;
   throw Error("unknown coupling '" + name + "' (use two-way or tracer)");
+}
+
+std::string trap_frame_name(TrapFrame f) { return f == TrapFrame::Cage ? "cage" : "box"; }
+
+TrapFrame parse_trap_frame(const std::string& s) {
+  if (s == "cage") return TrapFrame::Cage;
+  if (s == "box") return TrapFrame::Box;
+  throw Error("unknown trap frame '" + s + "' (use cage or box)");
 }
 
 void validate(const ShearOptions& o) {
@@ -51,6 +61,8 @@ void validate(const ShearOptions& o) {
   if (!finite(o.sample_interval) || o.sample_interval < 0) throw Error("--sample-interval must be >= 0 (s)");
   if (!finite(o.trap_window) || !(o.trap_window > 0)) throw Error("--trap-window must be positive");
   if (!finite(o.trap_fraction) || !(o.trap_fraction > 0)) throw Error("--trap-fraction must be positive");
+  if (!finite(o.trap_exit) || !(o.trap_exit >= o.trap_fraction))
+    throw Error("--trap-exit must be at least --trap-fraction");
   if (!finite(o.trap_cutoff) || !(o.trap_cutoff >= 1) || o.trap_cutoff > 1e4)
     throw Error("--trap-cutoff must be from 1 to 1e4 trap windows");
   if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
@@ -93,7 +105,9 @@ std::vector<std::pair<std::string, std::string>> defining_options(const ShearOpt
           {"--sample-interval", num(o.sample_interval)},
           {"--trap-window", num(o.trap_window)},
           {"--trap-fraction", num(o.trap_fraction)},
+          {"--trap-exit", num(o.trap_exit)},
           {"--trap-cutoff", num(o.trap_cutoff)},
+          {"--trap-frame", trap_frame_name(o.trap_frame)},
           {"--fine-skin", num(o.fine_skin)},
           {"--drift-lag", num(o.drift_lag)},
           {"--batches", std::to_string(o.batches)},
@@ -218,6 +232,7 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   // that time, the interval between successive collisions of a fine sifting through pores.
   m.trap_window = o.trap_window * std::sqrt(2 * fine_radius_ / g);
   m.trap_threshold = o.trap_fraction * 2 * fine_radius_;
+  m.trap_exit = o.trap_exit * 2 * fine_radius_;
   m.trap_cutoff = o.trap_cutoff * m.trap_window;
   m.batches = o.batches;
   // The drift's lags: up to drift_lag fine collision times, in `lags` steps of whole
@@ -229,6 +244,9 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   band_limits(lo, hi);
   for (std::size_t k = 0; k < n; ++k) measurement_.open(k, s_.time, first[k].y, lo, hi);
   y_before_.assign(n, 0.0);
+  cage_.assign(n * kCageSize, -1);
+  cage_height_.assign(n, 0.0);
+  cage_offset_.assign(n, 0.0);
 }
 
 double ShearRun::wall_x_velocity() const {
@@ -268,6 +286,7 @@ double ShearRun::dt_fine() const {
 }
 
 void ShearRun::insert(std::size_t k) {
+  std::fill_n(cage_.begin() + std::ptrdiff_t(k * kCageSize), kCageSize, -1);  // a new place: the next check chooses its cage
   const InsertionPoint point = find_insertion_point(s_, fine_radius_, s_.rng);
   const double vx0 = wall_x_velocity();
   if (options_.coupling == Coupling::TwoWay) {
@@ -280,6 +299,49 @@ void ShearRun::insert(std::size_t k) {
   double lo, hi;
   band_limits(lo, hi);
   measurement_.open(k, s_.time, point.y, lo, hi);
+}
+
+std::array<std::int32_t, kCageSize> nearest_cage(const Particles& p, const Box& box, const Vec3d& at) {
+  std::array<std::pair<double, std::int32_t>, kCageSize> best;
+  best.fill({std::numeric_limits<double>::infinity(), -1});
+  for (std::size_t b = 0; b < p.size(); ++b) {
+    if (p.kind_of(b) != Kind::Bed) continue;
+    double dx = p.x[b] - at.x, dz = p.z[b] - at.z;
+    dx -= box.Lx * std::round(dx / box.Lx);
+    dz -= box.Lz * std::round(dz / box.Lz);
+    const double dy = p.y[b] - at.y;
+    const double gap = std::sqrt(dx * dx + dy * dy + dz * dz) - p.radius[b];
+    if (gap >= best[kCageSize - 1].first) continue;
+    std::size_t i = kCageSize - 1;
+    for (; i > 0 && best[i - 1].first > gap; --i) best[i] = best[i - 1];
+    best[i] = {gap, std::int32_t(b)};
+  }
+  std::array<std::int32_t, kCageSize> cage;
+  for (std::size_t j = 0; j < kCageSize; ++j) cage[j] = best[j].second;
+  return cage;
+}
+
+void ShearRun::update_cages() {
+  // Brute force over the bed: a check falls every window/8, hundreds of steps apart, so
+  // this costs a few per cent of a step's work at most.
+  const auto& p = s_.particles;
+  auto mean_height = [&](const std::int32_t* c, double& mean) {
+    int n = 0;
+    mean = 0;
+    for (std::size_t j = 0; j < kCageSize; ++j)
+      if (c[j] >= 0) mean += p.y[std::size_t(c[j])], ++n;
+    if (n > 0) mean /= n;
+    return n > 0;
+  };
+  for (std::size_t k = 0; k < fine_count(); ++k) {
+    std::int32_t* c = &cage_[k * kCageSize];
+    double mean = 0;
+    if (mean_height(c, mean)) cage_offset_[k] += mean - cage_height_[k];
+    const auto cage = nearest_cage(p, s_.box, fine_position(k));
+    std::copy(cage.begin(), cage.end(), c);
+    mean_height(c, mean);  // no bed (a test scene): no cage, the box frame
+    cage_height_[k] = mean;
+  }
 }
 
 void ShearRun::advance() {
@@ -316,7 +378,9 @@ void ShearRun::after_step(double t0) {
     }
   }
   if (measurement_.trap_check_due(t1)) {
-    for (std::size_t k = 0; k < fine_count(); ++k) measurement_.trap_check(k, t1, fine_y(k), lo, hi);
+    if (options_.trap_frame == TrapFrame::Cage) update_cages();
+    for (std::size_t k = 0; k < fine_count(); ++k)
+      measurement_.trap_check(k, t1, fine_y(k), fine_y(k) - cage_offset_[k], lo, hi);
     measurement_.finish_trap_checks(t1);
   }
   if (measurement_.sample_due(t1)) {
@@ -404,9 +468,11 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.trap_time = r.trap_tail.value;
   m.trap_time_stderr = r.trap_tail.standard_error;
   m.trap_time_star = m.trap_time / std::sqrt(m.d / m.g);
-  m.trap_cutoff = std::max(measurement_.settings().trap_cutoff, measurement_.settings().trap_window);
+  m.trap_cutoff = r.trap_tail_cutoff;
   m.n_trap_tail = r.n_trap_tail;
-  m.trapping = std::isfinite(m.trap_time) ? "tail beyond the cutoff" : "none beyond the window";
+  m.trapping = std::isfinite(m.trap_time) ? "tail beyond the cutoff"
+               : r.trap_beyond_window   ? "too few events beyond the cutoff"
+                                        : "none beyond the window";
   m.phi = r.phi;
   m.P0 = s_.overburden_pressure();
   m.restitution_bed_fine = s_.material.pair[int(PairClass::BedFine)].restitution;
@@ -483,7 +549,15 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "sample_interval_option", options_.sample_interval);
   f.set_attr(g, "trap_window_option", options_.trap_window);
   f.set_attr(g, "trap_fraction", options_.trap_fraction);
+  f.set_attr(g, "trap_exit_option", options_.trap_exit);
   f.set_attr(g, "trap_cutoff_option", options_.trap_cutoff);
+  f.set_attr(g, "trap_frame", trap_frame_name(options_.trap_frame));
+  f.write(g + "/cage_members", cage_, "1 (System indices of each fine's trap-detector cage; -1: none yet)",
+          {cage_height_.size(), kCageSize});
+  std::vector<double> cage_state;
+  for (std::size_t k = 0; k < cage_height_.size(); ++k) cage_state.push_back(cage_height_[k]), cage_state.push_back(cage_offset_[k]);
+  f.write(g + "/cage_state", cage_state, "m (each cage's mean height when chosen, accumulated cage displacement)",
+          {cage_height_.size(), 2});
   f.set_attr(g, "fine_skin_option", options_.fine_skin);
   f.set_attr(g, "drift_lag_option", options_.drift_lag);
   f.set_attr(g, "batches", std::int64_t(options_.batches));
@@ -513,7 +587,9 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   o.sample_interval = f.attr_double(g, "sample_interval_option");
   o.trap_window = f.attr_double(g, "trap_window_option");
   o.trap_fraction = f.attr_double(g, "trap_fraction");
+  o.trap_exit = f.attr_double(g, "trap_exit_option");
   o.trap_cutoff = f.attr_double(g, "trap_cutoff_option");
+  o.trap_frame = parse_trap_frame(f.attr_string(g, "trap_frame"));
   o.fine_skin = f.attr_double(g, "fine_skin_option");
   o.drift_lag = f.attr_double(g, "drift_lag_option");
   o.batches = std::size_t(f.attr_int(g, "batches"));
@@ -553,6 +629,13 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   }
   if (r.measurement_.slots() != n) throw Error(f.path() + ": inconsistent number of fine slots");
   r.y_before_.assign(n, 0.0);
+  r.cage_ = f.read_int32(g + "/cage_members");
+  const auto cage_state = f.read_doubles(g + "/cage_state");
+  if (r.cage_.size() != n * kCageSize || cage_state.size() != 2 * n)
+    throw Error(f.path() + ": inconsistent trap-detector cages");
+  for (std::int32_t c : r.cage_)
+    if (c < -1 || c >= std::int32_t(r.s_.particles.size())) throw Error(f.path() + ": damaged trap-detector cage");
+  for (std::size_t k = 0; k < n; ++k) r.cage_height_.push_back(cage_state[2 * k]), r.cage_offset_.push_back(cage_state[2 * k + 1]);
   return r;
 }
 
@@ -584,8 +667,11 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   f.set_attr("/trapping", "window", ms.trap_window);
   f.set_attr("/trapping", "threshold", ms.trap_threshold);
   f.set_attr("/trapping", "units", "window s, threshold m");
+  f.set_attr("/trapping", "frame", trap_frame_name(options_.trap_frame));
   f.set_attr("/trapping", "rule",
-             "trapped while |y(t) - y(t - window)| < threshold at checks every window/8; an event "
+             "trapped while |y(t) - y(t - window)| < threshold at checks every window/8, y the fine's height "
+             "less its cage's accumulated vertical displacement (frame cage: the 4 bed particles nearest "
+             "to its surface, chosen anew at every check) or its height (frame box); an event "
              "runs from the start of its first trapped window to its last trapped check");
   f.write("/depth/time", r.depth_time, "s (since insertion, bin centre)");
   f.write("/depth/mean_depth", r.depth_mean, "m (below the insertion height)");

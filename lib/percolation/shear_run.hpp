@@ -11,6 +11,7 @@
 // Insertion (docs/model.md, "Fines"): centre 1.01 fine radii below the top plane, at a uniformly
 // random (x, z) (the System's generator) where the fine overlaps no bed or wall particle,
 // x velocity the top wall's prescribed one, no vertical or spanwise velocity, no spin.
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <random>
@@ -28,6 +29,20 @@ enum class Coupling { TwoWay, Tracer };
 const char* coupling_name(Coupling c);
 Coupling parse_coupling(const std::string& name);
 
+// The trap detector's frame (docs/model.md, "Measurements"): the fine's vertical
+// displacement over the window relative to its cage, the kCageSize bed particles nearest
+// to its surface (chosen anew at every check, their mean vertical displacement between
+// checks accumulated), or relative to the box.
+enum class TrapFrame { Cage, Box };
+std::string trap_frame_name(TrapFrame f);
+TrapFrame parse_trap_frame(const std::string& s);
+
+// The cage's size, and the kCageSize bed particles (Kind::Bed) nearest to a point by
+// surface gap, periodic in x and z (System indices, nearest first; -1 past the last where
+// the System holds fewer).
+inline constexpr std::size_t kCageSize = 4;
+std::array<std::int32_t, kCageSize> nearest_cage(const Particles& p, const Box& box, const Vec3d& at);
+
 struct ShearOptions {
   double size_ratio = 5;                 // R = d / d_f
   Coupling coupling = Coupling::TwoWay;
@@ -44,7 +59,9 @@ struct ShearOptions {
   double sample_interval = 0;            // s; 0: 0.1 sqrt(d/g)
   double trap_window = 5;                // in units of the fine's collision time sqrt(d_f/g)
   double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
+  double trap_exit = 0.5;                // released this far from where it was trapped, in d_f
   double trap_cutoff = 2;                // start of the survival tail, in trap windows (>= 1)
+  TrapFrame trap_frame = TrapFrame::Cage; // what the trap detector's displacement is relative to
   double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
   std::size_t batches = 20;              // batches of the jackknife standard errors
   double drift_lag = 8;                  // largest lag of the drift estimator, in fine collision times
@@ -66,7 +83,8 @@ struct ShearSummary {
   double v_rms = 0, v_rms_star = 0, v_rms_star_stderr = 0, v_rms_bed = 0, v_rms_bed_star = 0;
   std::int64_t n_passes = 0;
   // mean_trap_time: the detector's mean (set by its window); trap_time: the survival
-  // curve's tail time beyond the cutoff (NaN with `trapping` "none beyond the window").
+  // curve's tail time beyond the cutoff (NaN with `trapping` "none beyond the window" or
+  // "too few events beyond the cutoff").
   double trap_time = 0, trap_time_stderr = 0, trap_time_star = 0, trap_cutoff = 0;
   std::int64_t n_trap_tail = 0;
   std::string trapping;
@@ -155,6 +173,12 @@ class ShearRun {
   PercolationMeasurement measurement_;
   std::vector<std::size_t> fine_index_;  // two-way: System index of each fine
   std::vector<double> y_before_;
+  // The trap detector's cages, per fine: kCageSize System indices (all -1 when none
+  // is chosen yet), their mean height when chosen (m) and the accumulated vertical
+  // displacement of the successive cages (m).
+  std::vector<std::int32_t> cage_;
+  std::vector<double> cage_height_, cage_offset_;
+  void update_cages();  // at a trap check: accumulate each cage's displacement, choose anew
   double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
   double wall_seconds_before_ = 0;
 };

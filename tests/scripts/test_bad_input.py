@@ -180,6 +180,8 @@ BAD = [
     ("shear", "--max-time nan", ["--max-time", "nan"], {}),
     ("shear", "--passes -1", ["--passes", "-1"], {}),
     ("shear", "--coupling bogus", ["--coupling", "bogus"], {}),
+    ("shear", "--trap-frame bogus", ["--trap-frame", "bogus"], {}),
+    ("shear", "--trap-exit below --trap-fraction", ["--trap-exit", "0.05"], {}),
     ("shear", "--fine-density -1", ["--fine-density", "-1"], {}),
     ("shear", "--threads 0", ["--threads", "0"], {}),
     ("shear", "--in not an HDF5 file", ["--in", "{garbage}"], {}),
