@@ -582,8 +582,9 @@ def runs_section(study):
             vp = fmt_pm(r.v_p_star, r.v_p_star_stderr) if r.has_v_p else ("n/a (no passes)" if r.n_passes == 0 else "n/a (NaN)")
             vrms = fmt_pm(r.v_rms_star, r.v_rms_star_stderr) if is_finite(r.v_rms_star) else "n/a"
             vd = fmt_pm(r.v_d_star, r.v_d_star_stderr) if is_finite(r.v_d_star) else "n/a"
-            trap = ("none beyond the window" if r.no_trapping_beyond_window
-                    else fmt_pm(t, terr) if is_finite(t) else "n/a")
+            label = str(r.file.summary.get("trapping", ""))
+            trap = (fmt_pm(t, terr) if is_finite(t) else label if label in ("none beyond the window",
+                    "too few events beyond the cutoff") else "n/a")
             rows.append((
                 g.display(), "0 (static)" if r.is_static else fmt(r.gamma_dot_star, 4), fmt(r.P0, 4), fmt(r.phi, 4), vd, vp,
                 fmt(r.D_y_star, 3) if is_finite(r.D_y_star) else "n/a", fmt(r.Pe, 3) if is_finite(r.Pe) else "n/a", vrms,
@@ -596,7 +597,8 @@ def runs_section(study):
             "about 1 / (1 - (1 - exp(-Pe)) / Pe); D_y* = D_y / (d sqrt(g d)), the fines' vertical diffusivity; "
             "Pe = |v_d| L / D_y over the band height L; vrms* = v_rms / sqrt(g d) (fines), "
             "vrms*_bed the same for bed particles; t_trap* = trapping time × sqrt(g/d), the tail time of the trapped "
-            "durations beyond the detector's cutoff (\"none beyond the window\" where no fine stays trapped longer); "
+            "durations beyond the detector's cutoff, in the frame of the fine's cage (docs/model.md, \"Trapping time\"; "
+            "\"none beyond the window\" where fewer than 10 fines stay trapped beyond the cutoff asked for); "
             "errors are standard errors.\n",
             table(("group", "gd*", "P0 (Pa)", "phi", "vd*", "vp* (transit)", "D_y*", "Pe", "vrms*", "vrms*_bed", "passes",
                    "t_trap*", "coupling", "kappa", "wall (s)", "file"), rows)]
@@ -653,6 +655,40 @@ def throats_section(study):
     text.append(table(["file", "triangulation", "constriction", "outside", "facets", "R_t", "R at P_p = 0.5",
                        "R at P_p = 0.9", "R at P_p = 0.99"]
                       + [f"P_p({number(R)})" for R in Rs] + ["bed"], rows))
+    return "\n".join(text)
+
+
+def trapping_check_section(study):
+    """The low-shear model's rearrangement time t_b = c2 / gamma_dot against the trapping time."""
+    text = ["## Trapping time and the low-shear model\n",
+            "The low-shear model's rearrangement time is t_b = c2 / gamma_dot, so gd* t_trap* estimates c2 from the "
+            "trapping time alone (docs/model.md, \"Trapping time\"), independently of the fit of vp* that gives the "
+            "fitted c2. Runs at gd* <= 0.5 with a trapping time; the estimate is their inverse-variance mean.\n"]
+    fitted = {}
+    if study.fit is not None:
+        for g in study.fit.groups:
+            low = g.node.sub("low_shear")
+            if low.fitted() and low.param("c2") is not None:
+                fitted[g.label] = low.param("c2")
+    rows = []
+    for g in study.groups:
+        pts = [(r.gamma_dot_star, *r.trap_time_scaled) for r in g.sheared if r.gamma_dot_star <= 0.5]
+        pts = [(x * t, x * e) for x, t, e in pts if is_finite(t) and is_finite(e) and e > 0]
+        if not pts:
+            continue
+        w = [1 / e ** 2 for _, e in pts]
+        mean = sum(wi * c for wi, (c, _) in zip(w, pts)) / sum(w)
+        err = 1 / math.sqrt(sum(w))
+        chi2 = sum(((c - mean) / e) ** 2 for c, e in pts)
+        c2 = fitted.get(g.label)
+        rows.append((g.display(), ", ".join(fmt(c, 3) for c, _ in pts), fmt_pm(mean, err),
+                     fmt(chi2 / (len(pts) - 1), 3) if len(pts) > 1 else "—",
+                     fmt_pm(c2[0], c2[1]) if c2 else "not fitted"))
+    if not rows:
+        text.append("No run has a trapping time at gd* <= 0.5.\n")
+        return "\n".join(text)
+    text.append(table(("group", "gd* t_trap* per run", "c2 from trapping", "chi2_red (1/gd* law)", "c2 fitted (vp*)"),
+                      rows))
     return "\n".join(text)
 
 
@@ -770,7 +806,8 @@ def build_report(study, figures):
              f"({len(study.runs)} shear runs in {len(study.groups)} group(s)). Units: SI; scaled variables "
              "gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d).\n",
              notes_section(study), parameters_section(study), runs_section(study), beds_section(study),
-             throats_section(study), fits_section(study, law_vrms), comparison, figures_section(figures)]
+             throats_section(study), fits_section(study, law_vrms), trapping_check_section(study), comparison,
+             figures_section(figures)]
     if study.preset_path:
         parts.append("## Study definition\n")
         if study.preset_text:

@@ -342,11 +342,9 @@ Results PercolationMeasurement::results(double t_end) const {
       const double m = exposure / double(events);
       return m > 0 ? delta / std::log1p(delta / m) : 0.0;
     };
-    std::int64_t beyond_window = 0;
-    tail(settings_.trap_window, beyond_window);
-    r.trap_beyond_window = beyond_window >= kMinTailEvents;
     double cutoff = std::max(settings_.trap_cutoff, settings_.trap_window);
     double value = tail(cutoff, r.n_trap_tail);
+    r.trap_beyond_window = r.n_trap_tail >= kMinTailEvents;  // at the cutoff asked for
     for (int round = 0; round < 50 && std::isfinite(value) && value > cutoff; ++round) {
       cutoff = value;
       value = tail(cutoff, r.n_trap_tail);

@@ -28,8 +28,9 @@
 //   start in the band, beyond a cutoff c >= W raised to the tail time itself where that is
 //   longer: from the mean excess duration beyond c (censored events add their exposure;
 //   durations on the check grid taken as geometric). With fewer than kMinTailEvents
-//   released events beyond W there is no trapping beyond the window (free sifting), and
-//   with fewer beyond c too few events; neither gives a number.
+//   released events beyond the cutoff asked for there is no trapping beyond the window
+//   (free sifting), and with fewer beyond the raised cutoff too few events; neither gives
+//   a number.
 // - Mean depth below the insertion height against the time since insertion, sampled with
 //   the v_rms samples, over all passes observed at that age: a pass that ended early
 //   (completed or escaped) keeps its last depth for the rest of the run, up to the age of
@@ -106,7 +107,7 @@ struct Results {
   Estimate trap_tail;               // tail time beyond the cutoff (s); NaN: no tail
   std::int64_t n_trap_tail = 0;     // released events beyond the cutoff
   double trap_tail_cutoff = kNaN;   // s: the cutoff used (the requested one, or the tail time if longer)
-  bool trap_beyond_window = false;  // at least kMinTailEvents released events outlasted the window
+  bool trap_beyond_window = false;  // at least kMinTailEvents released events beyond the cutoff asked for
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
                n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
