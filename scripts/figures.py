@@ -6,6 +6,7 @@ Writes into the study folder (each file under a temporary name, then renamed):
   fig2_universal.{png,pdf}       v_p/v_ps against gd' with Eq. 3; inset P_p and c2 against R (Fig. 2)
   fig3_high_shear.{png,pdf}      (a) vp*-gd*, (b) vrms*-gd* with the bed, (c) vp*-vrms* (Fig. 3)
   fig4_trapping_time.{png,pdf}   trapping time (survival tail) against gd* with a 1/gd* guide
+  fig5_velocity_profiles.{png,pdf}  each equilibrated bed's mean streamwise profile against the target
   report.md                      parameters, runs, fits, comparison with the published numbers
 
 Run with Debian's Python (/usr/bin/python3: matplotlib, h5py, numpy). Exit status 0, or 1
@@ -500,6 +501,50 @@ def figure_trapping(study, directory):
     return f
 
 
+# ---- Fig. 5 ------------------------------------------------------------------------------
+
+
+def figure_profiles(study, directory):
+    f = Figure("fig5_velocity_profiles", "mean streamwise velocity profiles of the equilibrated beds",
+               "Each equilibrated bed's streamwise velocity v_x(y), averaged over its verification, scaled by the top "
+               "wall's speed gamma_dot h, against y/h; the line is the prescribed linear profile and the shaded band "
+               "the measurement band. The legend gives gd*, the control and the profile's linearity error (the "
+               "largest deviation inside the band, in units of gamma_dot h).")
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    beds = sorted(study.beds, key=lambda b: b.file.num("gamma_dot_star"))
+    cmap = plt.get_cmap("viridis")
+    drawn = 0
+    for i, b in enumerate(beds):
+        y, vx = b.profiles.get("y"), b.profiles.get("vx")
+        s = b.file
+        gd, h = s.num("gamma_dot"), s.num("h")
+        if y is None or vx is None or not (gd > 0 and h > 0):
+            f.notes.append(f"{os.path.basename(b.path)}: no velocity profile stored")
+            continue
+        label = (f"gd* = {report.fmt(s.num('gamma_dot_star'), 3)}, {report.control_label(s).split(' (')[0]}, "
+                 f"error {report.fmt(s.num('profile_linearity_error'), 2)}")
+        ax.plot(np.asarray(vx) / (gd * h), np.asarray(y) / h, marker="o", ms=3, lw=1.2,
+                color=cmap(i / max(1, len(beds) - 1)), label=label)
+        drawn += 1
+    ax.plot([0, 1], [0, 1], color="black", lw=1, ls="--", label="linear profile")
+    if beds:
+        lo, hi = beds[0].file.num("band_low"), beds[0].file.num("band_high")
+        if is_finite(lo) and is_finite(hi):
+            ax.axhspan(lo, hi, color="0.9", zorder=0)
+    if not drawn:
+        no_data(ax, "no equilibrated bed with a profile")
+    ax.set_xlabel(r"$v_x / (\dot\gamma h)$")
+    ax.set_ylabel(r"$y / h$")
+    ax.set_xlim(-0.05, 1.05)
+    ax.set_ylim(0, 1)
+    ax.set_title(f"{study.name}: streamwise velocity profiles")
+    ax.grid(True, alpha=0.3)
+    legend(ax, fontsize=7, loc="upper left")
+    add_notes(fig, f.notes)
+    save(fig, directory, f.name)
+    return f
+
+
 # ---- command line ------------------------------------------------------------------------------
 
 
@@ -521,8 +566,8 @@ def parse_args(argv):
                     "only, written into --study-dir. Scaled variables: gd* = gamma_dot sqrt(d/g), "
                     "vp* = -v_p/sqrt(g d), vrms* = v_rms/sqrt(g d). A named file that does not exist is left out "
                     "and listed in the report; a file that cannot be read is an error.",
-        epilog="Writes into --study-dir: fig1_vp_vs_gd, fig2_universal, fig3_high_shear and "
-               "fig4_trapping_time (each .png and .pdf) and report.md, each under a temporary name and then "
+        epilog="Writes into --study-dir: fig1_vp_vs_gd, fig2_universal, fig3_high_shear, "
+               "fig4_trapping_time and fig5_velocity_profiles (each .png and .pdf) and report.md, each under a temporary name and then "
                "renamed. Exit status 0, or 1 with one line 'figures.py: error: ...' on stderr.")
     p.add_argument("--study-dir", required=True, help="study folder (results/<study>); the outputs go here")
     p.add_argument("--study-name", help="name shown in titles and the report (default: the folder's name)")
@@ -545,7 +590,8 @@ def main(argv=None):
         for role, path in study.missing:
             print(f"{PROG}: warning: {role} file {path} does not exist; left out", file=sys.stderr)
         figures = [figure_vp_gd(study, directory), figure_universal(study, directory),
-                   figure_high_shear(study, directory), figure_trapping(study, directory)]
+                   figure_high_shear(study, directory), figure_trapping(study, directory),
+                   figure_profiles(study, directory)]
         text, _ = report.build_report(study, figures)
         write_atomic(os.path.join(directory, "report.md"), text)
     except InputError as e:

@@ -610,6 +610,14 @@ def runs_section(study):
     return "\n".join(text)
 
 
+def control_label(s):
+    """The profile control of an equilibrated bed: the layer law and its gain, or the drag and kappa."""
+    control = str(s.get("control", "drag"))
+    if control == "layer":
+        return f"layer, gain {fmt(s.num('control_gain'), 3)} (K_p {fmt(s.num('control_proportional_gain'), 3)} 1/s)"
+    return f"drag, kappa {fmt(s.num('kappa'), 3)}"
+
+
 def beds_section(study):
     text = ["## Equilibrated beds\n"]
     if not study.beds:
@@ -623,11 +631,14 @@ def beds_section(study):
             fmt(s.num("gamma_dot_star"), 4), fmt(s.num("P0"), 4), fmt_pm(s.num("phi"), s.num("phi_stderr")),
             "yes" if s.num("phi_controlled") == 1 else "no", "yes" if s.num("converged") == 1 else "no",
             fmt(s.num("inertial_number"), 3), fmt(s.num("P0_over_Y"), 3), fmt(s.num("max_overlap_ratio"), 3),
-            fmt(s.num("profile_linearity_error"), 3), fmt(s.num("kappa"), 3), fmt(s.num("strain"), 3),
+            fmt(s.num("profile_linearity_error"), 3), control_label(s),
+            fmt(s.num("control_force_ratio") if "control_force_ratio" in s.summary else s.num("stabilising_force_ratio"), 3),
+            fmt(s.num("strain"), 3),
             fmt(s.num("wall_seconds"), 4), str(s.get("message", "")) or "—", os.path.basename(b.path),
         ))
     text.append(table(("gd*", "P0 (Pa)", "phi", "phi P0-controlled", "converged", "I", "P0/Y", "max overlap/d",
-                       "profile linearity error", "kappa", "strain", "wall (s)", "message", "file"), rows))
+                       "profile linearity error", "control", "RMS control / contact force", "strain", "wall (s)",
+                       "message", "file"), rows))
     return "\n".join(text)
 
 

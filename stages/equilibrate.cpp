@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
                "volume fraction phi in a target range, in a verified steady state"};
   stage::Stage stg("equilibrate", app);
   EquilibrateOptions o;
-  std::string in, out, integrator;
+  std::string in, out, integrator, control = "layer";
   double dt_fraction = 0, checkpoint_every = 0, overlap_bound = 0;
   int threads = 1;
   bool resume = false, quiet = false;
@@ -36,7 +36,11 @@ int main(int argc, char** argv) {
   app.add_option("--gamma-dot", o.gamma_dot, "shear rate (1/s); the top wall moves at gamma_dot h(t)")->required()->check(positive(1e6));
   app.add_option("--phi-min", o.phi_min, "lower end of the target band volume fraction")->capture_default_str()->check(positive(0.74));
   app.add_option("--phi-max", o.phi_max, "upper end of the target band volume fraction")->capture_default_str()->check(positive(0.74));
-  app.add_option("--kappa", o.kappa, "stabilising-force gain (dimensionless; F_x = kappa gamma_dot m (gamma_dot y - v_x))")->capture_default_str()->check(non_negative(1e6));
+  app.add_option("--control", control, "velocity-profile control: layer (the same acceleration for the bed particles of each "
+                 "layer about d thick, proportional-integral on its mean velocity) or drag (on each particle, "
+                 "F_x = kappa gamma_dot m (gamma_dot y - v_x))")->capture_default_str()->check(CLI::IsMember({"layer", "drag"}));
+  app.add_option("--control-gain", o.control_gain, "layer control: multiplier of its scheduled gain")->capture_default_str()->check(positive(1e3));
+  app.add_option("--kappa", o.kappa, "drag control: its gain (dimensionless)")->capture_default_str()->check(non_negative(1e6));
   app.add_option("--P0", o.P0_initial, "initial overburden pressure (Pa); 0: rho (gamma_dot d / 0.075)^2, at least the floor")->capture_default_str()->check(non_negative(1e10));
   app.add_option("--P0-floor", o.P0_floor, "lowest P0 tried (Pa); 0: the top wall's weight alone")->capture_default_str()->check(non_negative(1e10));
   app.add_option("--spinup-strain", o.spinup_strain, "strain sheared before any measurement")->capture_default_str()->check(non_negative(1e6));
@@ -60,6 +64,7 @@ int main(int argc, char** argv) {
 
   return stg.run([&] {
     stg.claim_output(out, {in});
+    o.control = parse_profile_control(control);
     validate(o);
     stg.record_input("in", in);
     const auto t0 = std::chrono::steady_clock::now();
@@ -143,7 +148,9 @@ int main(int argc, char** argv) {
         .add("phi_stderr", r.phi_stderr).add("phi_controlled", r.controlled).add("converged", r.converged)
         .add("h", h, "m").add("inertial_number", inertial).add("P0_over_Y", r.P0 / youngs)
         .add("max_overlap_ratio", s.stats.max_overlap_ratio).add("overlap_bound", guard.overlap_bound())
-        .add("profile_linearity_error", linearity).add("kappa", o.kappa).add("stabilising_force_ratio", force_ratio)
+        .add("profile_linearity_error", linearity).add("band_low", o.band_low).add("band_high", o.band_high).add("control", std::string(profile_control_name(o.control)))
+        .add("control_gain", o.control == ProfileControl::Layer ? o.control_gain : 0.0).add("kappa", s.params.kappa)
+        .add("control_proportional_gain", s.control_proportional_gain(), "1/s").add("control_force_ratio", force_ratio)
         .add("v_rms_bed", v_rms_bed, "m/s").add("v_rms_bed_star", v_rms_bed / std::sqrt(s.params.gravity * s.box.d))
         .add("strain", st.strain).add("dt", s.params.dt, "s").add("dt_fraction", s.params.dt_fraction)
         .add("wall_seconds", wall, "s").add("message", r.message);

@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   app.add_option("--active-fines", o.active_fines, "fines in the bed at once (they never interact), 1 to 100000")->capture_default_str()->check(between(1, 100000));
   app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); default the input's; 0: a static bed")->check(non_negative(1e6));
   app.add_option("--P0", P0, "overburden pressure (Pa); default the input's")->check(positive(1e10));
-  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless); default the input's")->check(non_negative(1e6));
+  app.add_option("--kappa", kappa, "drag profile control: its gain (dimensionless); default the input's (a layer-controlled input keeps its layer law)")->check(non_negative(1e6));
   app.add_option("--band-low", o.band_low, "bottom of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
   app.add_option("--band-high", o.band_high, "top of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
   app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time of the smallest particle integrated at that step, in (0, 1]; default the input's")->check(positive(1));

@@ -97,13 +97,12 @@ double bed_vertical_rms(const System& s, double lo, double hi) {
 
 ForceRms bed_force_rms(const System& s) {
   const auto& p = s.particles;
-  const double kgd = s.params.kappa * s.params.gamma_dot;
   double st2 = 0, c2 = 0;
   std::size_t n = 0;
   for (std::size_t k = 0; k < p.size(); ++k) {
     if (p.kind_of(k) != Kind::Bed) continue;
     const double m = p.mass[k];
-    const double fs = kgd * m * (s.params.gamma_dot * (p.y[k] - s.box.y_bottom) - p.vx[k]);
+    const double fs = s.control_force_x(k);
     const double cx = p.fx[k] - fs, cy = p.fy[k] + m * s.params.gravity, cz = p.fz[k];
     st2 += fs * fs, c2 += cx * cx + cy * cy + cz * cz, ++n;
   }

@@ -30,6 +30,7 @@ void validate(const EquilibrateOptions& o) {
   if (!(o.phi_min > 0 && o.phi_max < 0.74 && o.phi_min < o.phi_max) || !finite(o.phi_min) || !finite(o.phi_max))
     throw Error("the phi range must lie in (0, 0.74) with --phi-min < --phi-max");
   if (!(o.kappa >= 0) || !finite(o.kappa)) throw Error("--kappa must be >= 0");
+  if (!(o.control_gain > 0) || !finite(o.control_gain)) throw Error("--control-gain must be positive");
   if (!(o.P0_initial >= 0) || !finite(o.P0_initial)) throw Error("--P0 must be >= 0 (Pa)");
   if (!(o.P0_floor >= 0) || !finite(o.P0_floor)) throw Error("--P0-floor must be >= 0 (Pa)");
   if (!(o.spinup_strain >= 0) || !finite(o.spinup_strain)) throw Error("--spinup-strain must be >= 0");
@@ -45,7 +46,10 @@ void validate(const EquilibrateOptions& o) {
 void start_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st) {
   validate(o);
   s.params.gamma_dot = o.gamma_dot;
-  s.params.kappa = o.kappa;
+  s.params.control = o.control;
+  s.params.kappa = o.control == ProfileControl::Drag ? o.kappa : 0.0;
+  s.params.control_gain = o.control_gain;
+  s.restore_control_state({}, {});  // a fresh control (the input's may be another shear rate's)
   s.top.drive = WallDrive::Shear;
   s.top.free_y = s.top.free_z = true;
   st = EquilibrateState{};

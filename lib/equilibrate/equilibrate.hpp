@@ -23,9 +23,13 @@ namespace percola {
 struct EquilibrateOptions {
   double gamma_dot = 0;          // 1/s
   double phi_min = 0.57, phi_max = 0.58;
-  // Stabilising gain: about the smallest that keeps the streamwise profile linear within
-  // 5 % at gd* = 0.1 with a margin (measured on 8 d x 6 d x 12 d beds: 13 % at 30,
-  // 10.5 % at 50, 4.5-4.8 % at 100, 3.0 % at 200, 3.3 % at 300).
+  // The profile control (docs/model.md, "Profile control"): by default the layer law at
+  // its scheduled gain (times control_gain); with the drag, its gain kappa, about the
+  // smallest that keeps the streamwise profile linear within 5 % at gd* = 0.1 with a
+  // margin (measured on 8 d x 6 d x 12 d beds: 13 % at 30, 10.5 % at 50, 4.5-4.8 % at
+  // 100, 3.0 % at 200, 3.3 % at 300).
+  ProfileControl control = ProfileControl::Layer;
+  double control_gain = 1.0;
   double kappa = 150.0;
   double P0_initial = 0;         // Pa; 0: rho (gamma_dot d / 0.075)^2, at least the floor
   double P0_floor = 0;           // Pa; 0: the top wall's weight alone (no applied force)
@@ -66,7 +70,7 @@ struct EquilibrateState {
   std::vector<double> t, h, phi, p0;
   // Averages over the samples of the last verification period.
   std::int64_t verify_samples = 0;
-  double sum_v_rms_bed = 0, sum_stabilising_rms = 0, sum_contact_rms = 0;
+  double sum_v_rms_bed = 0, sum_stabilising_rms = 0, sum_contact_rms = 0;  // stabilising: the control's
   std::vector<double> sum_profile_phi, sum_profile_vx;  // per slab
 };
 
@@ -83,7 +87,7 @@ double default_P0_floor(const System& s);
 
 double default_P0_initial(const System& s, const EquilibrateOptions& o);
 
-// Prepares the System for shearing (drive, gamma_dot, kappa) and the state for a fresh run.
+// Prepares the System for shearing (drive, gamma_dot, the profile control) and the state for a fresh run.
 void start_equilibration(System& s, const EquilibrateOptions& o, EquilibrateState& st);
 
 // Saving and restoring the loop state with a checkpoint (group /stage_state).

@@ -41,12 +41,22 @@ struct TopWall {
   double contact_fx = 0, contact_fy = 0, contact_fz = 0;
 };
 
+// The velocity-profile control on the bed (docs/model.md, "Profile control"): a drag on
+// each particle, or the same acceleration for every bed particle of a layer about d thick,
+// from a proportional-integral law on the layer's mean streamwise velocity.
+enum class ProfileControl : std::int32_t { Drag = 0, Layer = 1 };
+const char* profile_control_name(ProfileControl c);
+ProfileControl parse_profile_control(const std::string& name);
+
 struct Parameters {
   double gravity = 9.81;          // m/s^2, acting in -y
   double dt = 0;                  // s
   double dt_fraction = 0.2;       // of the Rayleigh time
   double gamma_dot = 0;           // 1/s
-  double kappa = 0;               // stabilising-force gain (dimensionless)
+  ProfileControl control = ProfileControl::Drag;
+  double kappa = 0;               // drag: its gain (dimensionless)
+  double control_gain = 1;        // layer: multiplier of the scheduled proportional gain
+  double control_integral = 0.25; // layer: K_i = control_integral K_p^2 (0.25 critical; 0 none)
   double skin = 0;                // m
   // Rebuild the neighbour list when the particles' displacements relative to the flow use
   // up the skin, rather than their whole displacements: relative to the walls' shear field
@@ -129,6 +139,18 @@ class System {
   const PlaneContacts& planes() const { return planes_; }
   PlaneContacts& planes_mut() { return planes_; }
 
+  // The profile control. Its force on bed particle k at the last force evaluation (N, in
+  // x); the layer law's proportional gain K_p (1/s, 0 without a layer control at this
+  // shear rate); its per-layer state, the integral of each layer's velocity error (m) and
+  // the acceleration it applied (m/s^2), for checkpoints.
+  double control_force_x(std::size_t k) const;
+  double control_proportional_gain() const;
+  const std::vector<double>& control_layer_integral() const { return layer_integral_; }
+  const std::vector<double>& control_layer_acceleration() const { return layer_accel_; }
+  void restore_control_state(std::vector<double> integral, std::vector<double> acceleration);
+  // The layer a height falls in, out of `layers` across the gap.
+  std::size_t control_layer(double y, std::size_t layers) const;
+
   double kinetic_energy(Kind k) const;   // translational + rotational (J)
   // Total mechanical energy of the integrated particles: kinetic, gravitational
   // (relative to y = 0) and elastic Hertz energy of every contact (J).
@@ -147,6 +169,9 @@ class System {
 
  private:
   void rebuild_neighbours();
+  // The layer control's accelerations for this step's force evaluation, from the state at
+  // the step's start (serial and in index order, so the same for every thread count).
+  void update_layer_control();
   // Forces from the current state; with `kick`, also the second half kick of the
   // integrated particles (step()). Without `pack`, the packed copies of the particles are
   // taken as current (step() writes them in its first half).
@@ -192,6 +217,8 @@ class System {
     double vx = 0, vy = 0, vz = 0, unused0 = 0, wx = 0, wy = 0, wz = 0, unused1 = 0;
   };
 
+  std::vector<double> layer_integral_, layer_accel_;  // per control layer: m, m/s^2
+  std::vector<double> layer_mass_, layer_error_;      // scratch of update_layer_control()
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
   std::vector<PairLaw> pair_laws_;  // the same, for the pair kernel
   std::vector<PackedPosition> packed_position_;

@@ -399,6 +399,8 @@ void ShearRun::after_step(double t0) {
       if (p.kind_of(b) == Kind::Bed && p.y[b] >= lo && p.y[b] <= hi) nb += 1, sb += p.vy[b], s2b += p.vy[b] * p.vy[b];
     measurement_.add_sample(t1, in_band, vy, nb, sb, s2b,
                             band_volume_fraction(s_, options_.band_low, options_.band_high));
+    const ForceRms f = bed_force_rms(s_);
+    control_rms_sum_ += f.stabilising, contact_rms_sum_ += f.contact;
     for (std::size_t k = 0; k < n; ++k)
       if (measurement_.in_extension(k) && measurement_.ready_for_insertion(k)) insert(k);
   }
@@ -483,6 +485,9 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.dt_fine = dt_fine();
   m.dt_fraction = s_.params.dt_fraction;
   m.kappa = s_.params.kappa;
+  m.control = profile_control_name(s_.params.control);
+  m.control_gain = s_.params.control == ProfileControl::Layer ? s_.params.control_gain : 0.0;
+  m.control_force_ratio = contact_rms_sum_ > 0 ? control_rms_sum_ / contact_rms_sum_ : 0.0;
   m.wall_seconds = wall_seconds_before_ + wall_seconds_this_process;
   const char* job = std::getenv("SLURM_JOB_ID");
   m.slurm_job_id = job ? job : "";
@@ -523,6 +528,7 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("restitution_bed_fine", m.restitution_bed_fine).add("fine_density", m.fine_density, "kg/m^3")
       .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio).add("dt_bed", m.dt_bed, "s")
       .add("dt_fine", m.dt_fine, "s").add("dt_fraction", m.dt_fraction).add("kappa", m.kappa)
+      .add("control", m.control).add("control_gain", m.control_gain).add("control_force_ratio", m.control_force_ratio)
       .add("wall_seconds", m.wall_seconds, "s").add("SLURM_JOB_ID", m.slurm_job_id)
       .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
       .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped).add("n_inside_at_end", m.n_inside_at_end)
@@ -566,6 +572,8 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "fine_mass", fine_mass_);
   f.set_attr(g, "fine_density", fine_density_);
   f.set_attr(g, "wall_seconds", wall_seconds_before_ + wall_seconds_this_process);
+  f.set_attr(g, "control_rms_sum", control_rms_sum_);
+  f.set_attr(g, "contact_rms_sum", contact_rms_sum_);
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
   if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
@@ -617,6 +625,8 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   r.fine_mass_ = f.attr_double(g, "fine_mass");
   r.fine_density_ = f.attr_double(g, "fine_density");
   r.wall_seconds_before_ = f.attr_double(g, "wall_seconds");
+  r.control_rms_sum_ = f.attr_double(g, "control_rms_sum");
+  r.contact_rms_sum_ = f.attr_double(g, "contact_rms_sum");
   r.measurement_.read(f, g + "/measurement");
   const std::size_t n = std::size_t(o.active_fines);
   if (o.coupling == Coupling::Tracer) {

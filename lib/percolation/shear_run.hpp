@@ -91,6 +91,10 @@ struct ShearSummary {
   double mean_trap_time = 0, phi = 0, P0 = 0, restitution_bed_fine = 0, fine_density = 0;
   std::string coupling;
   double max_overlap_ratio = 0, dt_bed = 0, dt_fine = 0, dt_fraction = 0, kappa = 0;
+  // The input's profile control, and its RMS force on the bed over the RMS contact force,
+  // averaged over the samples.
+  std::string control;
+  double control_gain = 0, control_force_ratio = 0;
   double wall_seconds = 0;
   std::string slurm_job_id;
   // Counts of docs/model.md, "Measurements" and the run's extent.
@@ -181,6 +185,8 @@ class ShearRun {
   void update_cages();  // at a trap check: accumulate each cage's displacement, choose anew
   double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
   double wall_seconds_before_ = 0;
+  // Sums over the samples of the RMS control and contact forces on the bed (N).
+  double control_rms_sum_ = 0, contact_rms_sum_ = 0;
 };
 
 }  // namespace percola::percolation

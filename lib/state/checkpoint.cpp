@@ -102,6 +102,11 @@ void write_state(h5::File& f, const System& s) {
   f.set_attr("/params", "dt_fraction", q.dt_fraction);
   f.set_attr("/params", "gamma_dot", q.gamma_dot);
   f.set_attr("/params", "kappa", q.kappa);
+  f.set_attr("/params", "control", profile_control_name(q.control));
+  f.set_attr("/params", "control_gain", q.control_gain);
+  f.set_attr("/params", "control_integral", q.control_integral);
+  f.write("/control/layer_integral", s.control_layer_integral(), "m (per layer across the gap, bottom first: time integral of its velocity error)");
+  f.write("/control/layer_acceleration", s.control_layer_acceleration(), "m/s^2 (per layer: the control's acceleration at the last force evaluation)");
   f.set_attr("/params", "skin", q.skin);
   f.set_attr("/params", "flow_skin", std::int64_t(q.flow_skin));
   f.set_attr("/params", "integrator", integrator_name(q.integrator));
@@ -215,6 +220,14 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   q.dt_fraction = f.attr_double("/params", "dt_fraction");
   q.gamma_dot = f.attr_double("/params", "gamma_dot");
   q.kappa = f.attr_double("/params", "kappa");
+  // Files from before the layer control used the drag.
+  if (f.has_attr("/params", "control")) {
+    q.control = parse_profile_control(f.attr_string("/params", "control"));
+    q.control_gain = f.attr_double("/params", "control_gain");
+    q.control_integral = f.attr_double("/params", "control_integral");
+  } else {
+    q.control = ProfileControl::Drag;
+  }
   q.skin = f.attr_double("/params", "skin");
   // Files from before the shear-field criterion go on with it, from a field of zero strain
   // (a list built at their build positions is then checked as by the plain criterion).
@@ -254,6 +267,8 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   split(read_n3(f, "/neighbour/build_position", n), bx, by, bz);
   const double strain = f.has_attr("/neighbour", "affine_strain") ? f.attr_double("/neighbour", "affine_strain") : 0.0;
   s.restore_neighbour_state(std::move(bx), std::move(by), std::move(bz), h, strain);
+  if (f.exists("/control/layer_integral"))
+    s.restore_control_state(f.read_doubles("/control/layer_integral"), f.read_doubles("/control/layer_acceleration"));
   s.stats.neighbour_builds = std::uint64_t(f.attr_int("/neighbour", "builds"));
   s.stats.max_overlap_ratio = f.attr_double("/stats", "max_overlap_ratio");
   s.stats.last_max_overlap_ratio = f.attr_double("/stats", "last_max_overlap_ratio");

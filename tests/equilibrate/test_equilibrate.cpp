@@ -1,7 +1,8 @@
 // The equilibrate stage end to end on a small bed at gd* = 0.1: it finds P0 with the band's
 // phi in 0.57..0.58 and holds it there at fixed P0, the streamwise profile is linear, the
-// bed's fluctuations barely depend on the stabilising gain, a killed run resumes to the
-// same state, and bad input fails cleanly.
+// bed's fluctuations barely depend on the control's gain, a killed run resumes to the
+// same state, and bad input fails cleanly; the layer profile control holds the profile at
+// low and high shear.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -75,25 +76,65 @@ TEST_F(Equilibrate, FindsP0AndHoldsPhiInRangeWithALinearProfile) {
   fs::remove(out);
 }
 
-TEST_F(Equilibrate, BedFluctuationsBarelyDependOnTheStabilisingGain) {
-  // The force acts on v_x only; the vertical fluctuations that sift fines come from the
-  // shear itself (v_rms* ~ gd*). Halving or doubling kappa may change them by no more
-  // than 15 %: beds of different seeds at the same kappa already differ by about 3 %
-  // (0.097, 0.099, 0.101 measured), and the P0 each run settles on moves I, and with it
-  // v_rms*, by a few per cent more.
+TEST_F(Equilibrate, BedFluctuationsBarelyDependOnTheControlGain) {
+  // The layer control steers each layer's mean and leaves relative motion alone; its
+  // integral carries the steady load, so halving or doubling its gain may change the
+  // vertical fluctuations that sift fines (v_rms* ~ gd*) by no more than 15 %: beds of
+  // different seeds already differ by about 3 %, and the P0 each run settles on moves I,
+  // and with it v_rms*, by a few per cent more.
   std::vector<double> vrms;
-  for (const char* k : {"75", "150", "300"}) {
-    const auto out = tmp(std::string("k") + k + ".h5");
-    ASSERT_EQ(run(equilibrate(out, std::string("--kappa ") + k)), 0) << k;
+  for (const char* k : {"0.5", "1", "2"}) {
+    const auto out = tmp(std::string("g") + k + ".h5");
+    ASSERT_EQ(run(equilibrate(out, std::string("--control-gain ") + k)), 0) << k;
     const auto f = percola::h5::File::open(out);
     vrms.push_back(f.attr_double("/summary", "v_rms_bed"));
-    std::printf("kappa %s: v_rms_bed* = %.4f, profile error %.3f, phi %.4f\n", k,
+    std::printf("gain %s: v_rms_bed* = %.4f, profile error %.3f, phi %.4f, control/contact force %.3f\n", k,
                 vrms.back() / std::sqrt(9.81 * 0.005), f.attr_double("/summary", "profile_linearity_error"),
-                f.attr_double("/summary", "phi"));
+                f.attr_double("/summary", "phi"), f.attr_double("/summary", "control_force_ratio"));
     fs::remove(out);
   }
   EXPECT_NEAR(vrms[0] / vrms[1], 1.0, 0.15);
   EXPECT_NEAR(vrms[2] / vrms[1], 1.0, 0.15);
+}
+
+TEST_F(Equilibrate, TheLayerControlHoldsTheProfileAtLowAndHighShear) {
+  // docs/model.md, "Profile control": linear within 5 % of gamma_dot h at gd* = 0.01,
+  // where the drag lets the bed creep under a sliding top layer, and at gd* = 1, where the
+  // control's RMS force is below a tenth of the contact force's. Short runs: a wide phi
+  // range, so that the first window lands in it, and a verification of 0.5 strain units at
+  // gd* = 0.01 (a few seconds) and 2 at gd* = 1 (a fraction of a second).
+  for (const double gd : {0.01, 1.0}) {
+    const auto out = tmp("lin.h5");
+    const std::string cmd = kBin + "/percola-equilibrate --quiet --in " + bed_ + " --out " + out + " --gamma-dot " +
+                            std::to_string(gd / std::sqrt(0.005 / 9.81)) +
+                            " --spinup-strain 0.5 --window-strain 0.25 --max-windows 8 --phi-min 0.50 --phi-max 0.62"
+                            " --verify-strain " + (gd < 0.1 ? "0.5" : "2");
+    ASSERT_EQ(run(cmd), 0) << gd;
+    const auto f = percola::h5::File::open(out);
+    const double lin = f.attr_double("/summary", "profile_linearity_error");
+    const double ratio = f.attr_double("/summary", "control_force_ratio");
+    std::printf("gd* = %g, layer control: profile error %.4f, control/contact force %.3f, K_p %.0f 1/s\n", gd, lin,
+                ratio, f.attr_double("/summary", "control_proportional_gain"));
+    EXPECT_EQ(f.attr_string("/summary", "control"), "layer");
+    // A verification ran (its windows averaged the profile), whether or not its halves agreed.
+    ASSERT_GE(f.read_doubles("/verification/window_phi").size(), 2u) << gd;
+    EXPECT_LT(lin, 0.05) << gd;
+    if (gd >= 1) EXPECT_LT(ratio, 0.1);
+    fs::remove(out);
+  }
+  // The drag at the same low shear rate does not hold it: its force kappa gamma_dot m dv is
+  // far below the frictional load mu g m at gd* = 0.01.
+  const auto out = tmp("lin-drag.h5");
+  ASSERT_EQ(run(kBin + "/percola-equilibrate --quiet --in " + bed_ + " --out " + out + " --gamma-dot " +
+                std::to_string(0.01 / std::sqrt(0.005 / 9.81)) +
+                " --spinup-strain 0.5 --window-strain 0.25 --max-windows 8 --phi-min 0.50 --phi-max 0.62"
+                " --verify-strain 0.5 --control drag --kappa 150"),
+            0);
+  const auto f = percola::h5::File::open(out);
+  const double lin = f.attr_double("/summary", "profile_linearity_error");
+  std::printf("gd* = 0.01, drag kappa = 150: profile error %.4f\n", lin);
+  EXPECT_GT(lin, 0.1);
+  fs::remove(out);
 }
 
 TEST_F(Equilibrate, KilledRunResumesToTheSameState) {

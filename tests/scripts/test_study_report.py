@@ -24,7 +24,7 @@ import numpy as np
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(REPO, "scripts", "figures.py")
 PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
-FIGURES = ("fig1_vp_vs_gd", "fig2_universal", "fig3_high_shear", "fig4_trapping_time")
+FIGURES = ("fig1_vp_vs_gd", "fig2_universal", "fig3_high_shear", "fig4_trapping_time", "fig5_velocity_profiles")
 D, G = 0.005, 9.81
 GAMMA_DOT_STAR = (0.01, 0.05, 0.14, 0.5, 1.5)
 PASSING = {2: 0.17, 7: 1.0}
@@ -127,7 +127,7 @@ def write_study(cache):
         s = f.create_group("summary")
         for k, x in dict(gamma_dot=0.44, gamma_dot_star=0.01, P0=50.0, phi=0.578, phi_stderr=0.001, h=20.3 * D,
                          inertial_number=1e-3, P0_over_Y=1e-6, max_overlap_ratio=0.01, profile_linearity_error=0.02,
-                         kappa=1.0, stabilising_force_ratio=0.1, v_rms_bed=1e-4, strain=3.5, dt=2e-5,
+                         kappa=1.0, control_force_ratio=0.1, v_rms_bed=1e-4, strain=3.5, dt=2e-5,
                          dt_fraction=0.2, wall_seconds=100.0).items():
             s.attrs[k] = np.float64(x)
         s.attrs["phi_controlled"] = np.int64(0)
