@@ -508,8 +508,9 @@ def figure_profiles(study, directory):
     f = Figure("fig5_velocity_profiles", "mean streamwise velocity profiles of the equilibrated beds",
                "Each equilibrated bed's streamwise velocity v_x(y), averaged over its verification, scaled by the top "
                "wall's speed gamma_dot h, against y/h; the line is the prescribed linear profile and the shaded band "
-               "the measurement band. The legend gives gd*, the control and the profile's linearity error (the "
-               "largest deviation inside the band, in units of gamma_dot h).")
+               "the measurement band; slabs with a bed volume fraction below 0.05 (next to the walls, no centre) are left "
+               "out. The legend gives gd*, the control and the profile's linearity error (the largest deviation "
+               "inside the band, in units of gamma_dot h).")
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
     beds = sorted(study.beds, key=lambda b: b.file.num("gamma_dot_star"))
     cmap = plt.get_cmap("viridis")
@@ -523,7 +524,10 @@ def figure_profiles(study, directory):
             continue
         label = (f"gd* = {report.fmt(s.num('gamma_dot_star'), 3)}, {report.control_label(s).split(' (')[0]}, "
                  f"error {report.fmt(s.num('profile_linearity_error'), 2)}")
-        ax.plot(np.asarray(vx) / (gd * h), np.asarray(y) / h, marker="o", ms=3, lw=1.2,
+        # Bins that hold no bed-particle centre (phi ~ 0 next to the walls) have no velocity.
+        phi = b.profiles.get("phi")
+        keep = np.ones(len(y), bool) if phi is None else np.asarray(phi) > 0.05
+        ax.plot(np.asarray(vx)[keep] / (gd * h), np.asarray(y)[keep] / h, marker="o", ms=3, lw=1.2,
                 color=cmap(i / max(1, len(beds) - 1)), label=label)
         drawn += 1
     ax.plot([0, 1], [0, 1], color="black", lw=1, ls="--", label="linear profile")

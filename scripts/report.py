@@ -539,7 +539,8 @@ def parameters_section(study):
     rows.append(("size ratios R", values_text(sorted({r.R for r in runs}), number), "shear /summary"))
     rows.append(("shear rates gd*", values_text(sorted({r.gamma_dot_star for r in runs}), lambda v: fmt(v, 3)), "shear /summary"))
     rows.append(("coupling", values_text([r.coupling for r in runs]), "shear /summary"))
-    rows.append(("stabilising gain kappa", values_text([r.kappa for r in runs]), "shear /summary"))
+    rows.append(("profile control", values_text([run_control_label(r.file).split(" (")[0] for r in runs], str),
+                 "shear /summary"))
     rows.append(("timestep fraction of the Rayleigh time", values_text([r.dt_fraction for r in runs]), "shear /summary"))
     dtb, dtf = [r.dt_bed for r in runs if is_finite(r.dt_bed)], [r.dt_fine for r in runs if is_finite(r.dt_fine)]
     if dtb:
@@ -589,7 +590,7 @@ def runs_section(study):
                 g.display(), "0 (static)" if r.is_static else fmt(r.gamma_dot_star, 4), fmt(r.P0, 4), fmt(r.phi, 4), vd, vp,
                 fmt(r.D_y_star, 3) if is_finite(r.D_y_star) else "n/a", fmt(r.Pe, 3) if is_finite(r.Pe) else "n/a", vrms,
                 fmt(r.v_rms_bed_scaled, 3), r.n_passes, trap, r.coupling,
-                fmt(r.kappa, 3), fmt(r.wall_seconds, 4), os.path.basename(r.path),
+                run_control_label(r.file), fmt(r.wall_seconds, 4), os.path.basename(r.path),
             ))
     text = ["## Runs\n",
             "One row per shear-stage file. vd* = -v_d / sqrt(g d), the bulk drift (slope of the fines' lagged "
@@ -601,13 +602,26 @@ def runs_section(study):
             "\"none beyond the window\" where fewer than 10 fines stay trapped beyond the cutoff asked for); "
             "errors are standard errors.\n",
             table(("group", "gd*", "P0 (Pa)", "phi", "vd*", "vp* (transit)", "D_y*", "Pe", "vrms*", "vrms*_bed", "passes",
-                   "t_trap*", "coupling", "kappa", "wall (s)", "file"), rows)]
+                   "t_trap*", "coupling", "control (force ratio)", "wall (s)", "file"), rows)]
     no_passes = [r for r in study.runs if not r.has_v_p]
     if no_passes:
         text.append(f"\n{len(no_passes)} run(s) have no percolation velocity (no fine crossed the band, or vp* is NaN); "
                     "they appear in the table but in no figure or fit: "
                     + ", ".join(os.path.basename(r.path) for r in no_passes) + ".\n")
     return "\n".join(text)
+
+
+def run_control_label(s):
+    """A shear run's profile control with its RMS force over the RMS contact force on the bed."""
+    if not s.num("gamma_dot") > 0:
+        return "none (static)"
+    if "control" not in s.summary:
+        return f"drag, kappa {fmt(s.num('kappa'), 3)}"
+    if str(s.get("control", "")) == "layer":
+        label = f"layer, gain {fmt(s.num('control_gain'), 3)}"
+    else:
+        label = f"drag, kappa {fmt(s.num('kappa'), 3)}"
+    return label + f" ({fmt(s.num('control_force_ratio'), 2)})"
 
 
 def control_label(s):
@@ -683,7 +697,7 @@ def trapping_check_section(study):
                 fitted[g.label] = low.param("c2")
     rows = []
     for g in study.groups:
-        pts = [(r.gamma_dot_star, *r.trap_time_scaled) for r in g.sheared if r.gamma_dot_star <= 0.5]
+        pts = [(r.gamma_dot_star, *r.trap_time_scaled) for r in g.sheared if r.gamma_dot_star <= 0.5 * (1 + 1e-6)]
         pts = [(x * t, x * e) for x, t, e in pts if is_finite(t) and is_finite(e) and e > 0]
         if not pts:
             continue
