@@ -14,6 +14,16 @@
 
 namespace percola {
 
+namespace {
+// The control layer of a height y above the bottom plane, `per_metre` = layers / h(t) (the
+// one expression that the force loop, the layer means and the reports share).
+inline std::size_t layer_index(double y, double per_metre, std::size_t layers) {
+  const double u = y * per_metre;
+  if (!(u > 0)) return 0;  // NaN included
+  return std::min(layers - 1, std::size_t(u));
+}
+}  // namespace
+
 void PlaneContacts::resize(std::size_t n) {
   for (auto* v : {&bottom_x, &bottom_y, &bottom_z, &top_x, &top_y, &top_z, &top_fx, &top_fy, &top_fz})
     v->resize(n, 0.0);
@@ -749,6 +759,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   const double y_bottom = box.y_bottom;
   const double* layer_accel = layer_accel_.data();
   const std::size_t layers = params.control == ProfileControl::Layer ? layer_accel_.size() : 0;
+  const double layers_per_metre = layers > 0 ? double(layers) / gap() : 0.0;
   const ContactLaw* laws = laws_.data();
   // Particles in cell order (neighbours' pair slots lie close together); a particle's
   // sum does not depend on the order in which particles are visited.
@@ -835,7 +846,8 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
       if (kind == Kind::Bed && kgd != 0)
         fx += kgd * m * (params.gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
       // docs/model.md, "Profile control": the layer's acceleration, the same for all its bed particles.
-      if (kind == Kind::Bed && layers > 0) fx += m * layer_accel[control_layer(p.y[k], layers)];
+      if (kind == Kind::Bed && layers > 0)
+        fx += m * layer_accel[layer_index(p.y[k] - y_bottom, layers_per_metre, layers)];
     }
     p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
     p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;
@@ -1012,9 +1024,7 @@ double System::control_proportional_gain() const {
 }
 
 std::size_t System::control_layer(double y, std::size_t layers) const {
-  const double u = (y - box.y_bottom) / gap() * double(layers);
-  if (!(u > 0)) return 0;  // NaN included
-  return std::min(layers - 1, std::size_t(u));
+  return layer_index(y - box.y_bottom, double(layers) / gap(), layers);
 }
 
 void System::update_layer_control() {
@@ -1032,9 +1042,10 @@ void System::update_layer_control() {
   layer_mass_.assign(layers, 0.0);
   layer_error_.assign(layers, 0.0);
   const auto& p = particles;
+  const double per_metre = double(layers) / gap();
   for (std::size_t k = 0; k < p.size(); ++k) {
     if (p.kind_of(k) != Kind::Bed) continue;
-    const std::size_t l = control_layer(p.y[k], layers);
+    const std::size_t l = layer_index(p.y[k] - box.y_bottom, per_metre, layers);
     layer_mass_[l] += p.mass[k];
     layer_error_[l] += p.mass[k] * (params.gamma_dot * (p.y[k] - box.y_bottom) - p.vx[k]);
   }
