@@ -19,6 +19,9 @@
    a small bed (wall time, v_p*, v_rms* against the 0.05 two-way run), with the deterministic
    errors of each fraction from percola-dt-errors (binary collision, elastic gas), a table and
    OUT/speed_vs_error.png.
+5. The drag control at gd* = 1: the reference bed equilibrated by percola under the per-particle
+   drag (kappa = 150), then fines of R = 7 at that P0 from percola tracer, percola two-way and
+   LIGGGHTS given the same drag (fix addforce): v_p* and v_rms* side by side.
 
 `--sections 3,4` runs only those and keeps the other sections' results from the existing
 bench.json; `--render` only rewrites bench.md. Writes OUT/bench.json and OUT/bench.md; raw logs
@@ -284,7 +287,8 @@ PASSES3 = 80              # passes collected by every code
 MAX_TIME3 = 6.0           # s of simulated time at most
 JACKKNIFE_BATCHES = 20    # percola-shear's default --batches
 TRACER_REPS = 3           # identical tracer runs of section 3; the median wall time is reported
-OVERLAP_BOUND = 2.0      # percola-shear --overlap-bound (fraction of the smaller radius). Its default (10x the
+OVERLAP_BOUND = 1.0      # percola-shear --overlap-bound (fraction of the smaller radius, at most 1; it stops
+                         # a run on the bed's and two-way fines' overlaps, the tracer's only warn). Its default (10x the
                          # static Hertz overlap under the load, 0.24 here) stopped the two-way run: a fine
                          # squeezed between the top lattice and the bed reached 0.5 of its radius (soft
                          # Y = 5e6 Pa); the reports give the largest fine overlap of every run
@@ -355,13 +359,20 @@ def read_bed(path):
         bed.update({"top_y": float(tw["y"]), "top_mass": float(tw["mass"]), "P0": float(tw["P0"]),
                     "applied_force": float(tw["applied_force"]), "dt_fraction": float(f["params"].attrs["dt_fraction"]),
                     "dt_bed": float(f["params"].attrs["dt"])})
+        m = f["material"].attrs
+        bed.update({"youngs": float(m["youngs_modulus_bed"]), "poisson": float(m["poisson_bed"]),
+                    "material_uniform": all(float(m[f"{q}_{k}"]) == float(m[f"{q}_bed"])
+                                            for q in ("youngs_modulus", "poisson", "density")
+                                            for k in ("bottom_wall", "top_wall", "fine"))
+                    and all(float(v) == x for k, v in m.items() for q, x in (("restitution", 0.8), ("friction", 0.5))
+                            if k.startswith(q))})
     return bed
 
 
-def shear_run(bin_dir, bed, cwd, tag, R, coupling, gamma_dot, p0, passes, fines, max_time, fraction, seed=1):
+def shear_run(bin_dir, bed, cwd, tag, R, coupling, gamma_dot, p0, passes, fines, max_time, fraction, seed=1, kappa=0.0):
     """percola-shear at 1 thread under /usr/bin/time; its JSON summary plus wall and RSS."""
     cmd = [os.path.join(bin_dir, "percola-shear"), "--in", bed, "--out", f"{tag}.h5", "--R", str(R),
-           "--coupling", coupling, "--gamma-dot", repr(gamma_dot), "--P0", repr(p0), "--kappa", "0",
+           "--coupling", coupling, "--gamma-dot", repr(gamma_dot), "--P0", repr(p0), "--kappa", repr(kappa) if kappa else "0",
            "--passes", str(passes), "--max-time", str(max_time), "--active-fines", str(fines),
            "--dt-fraction", repr(fraction), "--threads", "1", "--seed", str(seed), "--quiet",
            "--overlap-bound", str(OVERLAP_BOUND)]
@@ -374,12 +385,15 @@ def shear_run(bin_dir, bed, cwd, tag, R, coupling, gamma_dot, p0, passes, fines,
     return j
 
 
-def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt, reuse):
+def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt, reuse, kappa=0.0, load=None):
     """The same run in LIGGGHTS: the percola bed as a data file (both codes start from the same
     state), fines as atom type 4 placed at t = 0 just below the top plane as percola inserts them
     (centre 1.01 fine radii below it, random x, z where they overlap nothing, the top wall's x
     velocity), never interacting with each other (neigh_modify exclude type 4 4), the whole
-    system at the fine's timestep; run in chunks until `passes` fines are below the band."""
+    system at the fine's timestep; run in chunks until `passes` fines are below the band. With
+    kappa > 0 the bed particles (type 1) get percola's per-particle drag, fix addforce with
+    kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x); `load` is the top wall's extra force (N,
+    default the 1000 Pa of the reference scene)."""
     lig = os.path.join(work, "liggghts")
     os.makedirs(lig, exist_ok=True)
     rng = np.random.default_rng(20261213)
@@ -399,6 +413,9 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
         dy = yf - pos[:, 1]
         if np.all(dx * dx + dy * dy + dz * dz >= (rf + rad) ** 2):
             fines.append((x, yf, z))
+    if not bed["material_uniform"]:
+        raise SystemExit("bench: error: the LIGGGHTS percolation run needs one material for every kind (e 0.8, mu 0.5)")
+    youngs, poisson = bed["youngs"], bed["poisson"]
     n_bed = len(rad)
     lines = ["LIGGGHTS data file: the percola bed of the benchmark plus a batch of fines (bench/run_bench.py)", "",
              f"{n_bed + n_fines} atoms", "4 atom types", "",
@@ -424,7 +441,10 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     max_chunks = int(math.ceil(max_time / dt / chunk))
     y_low = bed["y_bottom"] + BAND[0] * h0 - 0.2 * d
     n_top = int((kind == 2).sum())
-    fy = -P_TOP * Lx * Lz / n_top
+    fy = -(P_TOP * Lx * Lz if load is None else load) / n_top
+    drag = "" if not kappa else (
+        f"variable fdrag atom {kappa!r}*{gamma_dot!r}*mass*({gamma_dot!r}*(y-{bed['y_bottom']!r})-vx)\n"
+        "fix ctl bed addforce v_fdrag 0.0 0.0\n")
     script = f"""# percolation run of the benchmark (section 3), written by bench/run_bench.py
 atom_style   granular
 atom_modify  map array
@@ -436,8 +456,8 @@ processors   * 1 *
 read_data    perc.data
 neighbor     {SKIN} bin
 neigh_modify delay 0 exclude type 4 4
-fix m1 all property/global youngsModulus peratomtype {YOUNGS} {YOUNGS} {YOUNGS} {YOUNGS}
-fix m2 all property/global poissonsRatio peratomtype {POISSON} {POISSON} {POISSON} {POISSON}
+fix m1 all property/global youngsModulus peratomtype {youngs!r} {youngs!r} {youngs!r} {youngs!r}
+fix m2 all property/global poissonsRatio peratomtype {poisson!r} {poisson!r} {poisson!r} {poisson!r}
 fix m3 all property/global coefficientRestitution peratomtypepair 4 {' '.join(['0.8'] * 16)}
 fix m4 all property/global coefficientFriction    peratomtypepair 4 {' '.join(['0.5'] * 16)}
 pair_style   gran model hertz tangential history
@@ -454,7 +474,7 @@ fix integr mobile nve/sphere
 fix frz bot freeze
 fix shF top aveforce NULL {fy!r} NULL
 fix shM top move linear {vw!r} NULL 0.0
-region rlow block INF INF INF {y_low!r} INF INF units box
+{drag}region rlow block INF INF INF {y_low!r} INF INF units box
 variable done equal {n_fines}-count(fines)+count(fines,rlow)
 thermo_style custom step atoms ke v_done cpu
 thermo       {chunk}
@@ -678,6 +698,77 @@ def section3(bin_dir, dump, work, reuse):
             "bed": os.path.relpath(bed_path, os.path.dirname(work)), "runs": runs}
 
 
+# ---- 5. the drag control at the top of the range ------------------------------------------------
+
+GD5 = 1.0                 # gd* of section 5
+R5 = 7
+KAPPA5 = 150.0            # the per-particle drag's gain (percola-equilibrate --control drag default)
+FINES5 = 150
+PASSES5 = 100
+MAX_TIME5 = 20.0
+
+
+SCENE5 = ["--lx", "12", "--lz", "8", "--height", "16", "--seed", "1"]  # the sensitivity table's scene
+
+
+def equilibrated_drag_bed(bin_dir, bed_path, work, gamma_dot):
+    """percola-equilibrate of a bed at gamma_dot under the per-particle drag (its P0 search and
+    verification), the top wall's z then held fixed as in section 3. Cached on the input's hash
+    and the options."""
+    import h5py
+    os.makedirs(work, exist_ok=True)
+    eq, fixed, stamp = (os.path.join(work, n) for n in ("eq.h5", "eq_fixz.h5", "eq.stamp"))
+    opts = ["--gamma-dot", repr(gamma_dot), "--control", "drag", "--kappa", repr(KAPPA5), "--threads", "1", "--quiet"]
+    key = sha(bed_path) + " ".join(opts)
+    if not (os.path.exists(stamp) and open(stamp).read() == key and os.path.exists(fixed)):
+        log(f"section 5: percola-equilibrate at gd* = {GD5} under the drag (kappa {KAPPA5:g})")
+        out, _, _ = timed([os.path.join(bin_dir, "percola-equilibrate"), "--in", bed_path, "--out", eq] + opts, work,
+                          "equilibrate")
+        with open(os.path.join(work, "eq.json"), "w") as f:
+            f.write(out.strip().split("\n")[-1] + "\n")
+        shutil.copyfile(eq, fixed)
+        with h5py.File(fixed, "r+") as f:
+            f["top_wall"].attrs["free_z"] = 0
+            f["top_wall"].attrs["vz"] = 0.0
+        with open(stamp, "w") as f:
+            f.write(key)
+    return fixed, json.load(open(os.path.join(work, "eq.json")))
+
+
+def section5(bin_dir, work, reuse):
+    """R = 7 at gd* = 1 under the per-particle drag, in both codes at the P0 percola-equilibrate
+    finds for it: percola tracer, percola two-way and LIGGGHTS (fix addforce). The scene is the
+    sensitivity table's 12 d x 8 d x 16 d bed of percola's default material: on the reference
+    bed (Y = 5e6 Pa) the drag's P0 at gd* = 1 is about 6 kPa, P0 / Y = 1.2e-3, where bed
+    overlaps reach 0.4 of a radius and a two-way fine pressed between the top wall and a bed
+    sphere reached its whole radius (percola's overlap bound stopped the run)."""
+    w5 = os.path.join(work, "control")
+    bed0 = prepared_bed(bin_dir, w5, "bed", SCENE5, "section 5")
+    d = read_bed(bed0)["d"]
+    gamma_dot = GD5 * math.sqrt(G / d)
+    bed_path, eq = equilibrated_drag_bed(bin_dir, bed0, w5, gamma_dot)
+    bed = read_bed(bed_path)
+    runs = {}
+    for coupling in ("tracer", "two-way"):
+        log(f"section 5: percola-shear {coupling}, R = {R5}, {FINES5} active fines, {PASSES5} passes, drag, 1 thread")
+        runs[f"percola_{coupling}"] = shear_run(bin_dir, bed_path, w5, f"shear_{coupling}", R5, coupling, gamma_dot,
+                                                bed["P0"], PASSES5, FINES5, MAX_TIME5, bed["dt_fraction"], kappa=KAPPA5)
+    dt_fine = runs["percola_two-way"]["dt_fine"]
+    runs["LIGGGHTS"] = liggghts_percolation(bed, w5, R5, gamma_dot, FINES5, PASSES5, MAX_TIME5, dt_fine, reuse,
+                                            kappa=KAPPA5, load=bed["applied_force"])
+    L = runs["LIGGGHTS"]
+    for k in ("percola_tracer", "percola_two-way"):
+        P = runs[k]
+        for q in ("v_p_star", "v_rms_star"):
+            P[f"{q}_difference_in_combined_se_vs_liggghts"] = combined(P[q], P[f"{q}_stderr"], L[q], L[f"{q}_stderr"])
+    return {"R": R5, "gamma_dot_star": GD5, "gamma_dot": gamma_dot, "kappa": KAPPA5, "P0_Pa": bed["P0"],
+            "scene": " ".join(SCENE5), "youngs_modulus_Pa": bed["youngs"], "poisson": bed["poisson"],
+            "equilibrate": {k: eq.get(k) for k in ("P0", "phi", "phi_controlled", "control", "kappa",
+                                                   "control_force_ratio", "profile_linearity_error", "v_rms_bed_star")},
+            "fines": FINES5, "passes": PASSES5, "max_time_s": MAX_TIME5, "dt_bed_s": bed["dt_bed"],
+            "bed": os.path.relpath(bed_path, os.path.dirname(work)), "runs": runs}
+
+
 # ---- 4. speed against error ----------------------------------------------------------------
 
 FRACTIONS4 = (0.05, 0.1, 0.2, 0.3)
@@ -688,20 +779,26 @@ MAX_TIME4 = 6.0
 SMALL_BED = ["--lx", "10", "--lz", "5", "--height", "10", "--seed", "3"]
 
 
-def small_bed(bin_dir, work):
-    """A small percola-prepared bed (10 d x 5 d x 10 d) of the reference material under its top
-    wall's weight; cached on the options."""
+def prepared_bed(bin_dir, work, name, opts, what):
+    """A percola-prepared bed, cached on its options: WORK/NAME.h5."""
     os.makedirs(work, exist_ok=True)
-    path, stamp = os.path.join(work, "small.h5"), os.path.join(work, "small.stamp")
-    opts = SMALL_BED + ["--youngs-modulus", str(YOUNGS), "--poisson", str(POISSON), "--restitution", "0.8",
-                        "--friction", "0.5", "--density", str(RHO), "--quiet"]
+    path, stamp = os.path.join(work, f"{name}.h5"), os.path.join(work, f"{name}.stamp")
+    opts = opts + ["--quiet"]
     key = " ".join(opts)
     if not (os.path.exists(stamp) and open(stamp).read() == key and os.path.exists(path)):
-        log("section 4: percola-prepare of the small bed")
-        timed([os.path.join(bin_dir, "percola-prepare"), "--out", path] + opts, work, "prepare_small")
+        log(f"{what}: percola-prepare of the bed")
+        timed([os.path.join(bin_dir, "percola-prepare"), "--out", path] + opts, work, f"prepare_{name}")
         with open(stamp, "w") as f:
             f.write(key)
     return path
+
+
+def small_bed(bin_dir, work):
+    """A small percola-prepared bed (10 d x 5 d x 10 d) of the reference material under its top
+    wall's weight."""
+    return prepared_bed(bin_dir, work, "small", SMALL_BED + [
+        "--youngs-modulus", str(YOUNGS), "--poisson", str(POISSON), "--restitution", "0.8", "--friction", "0.5",
+        "--density", str(RHO)], "section 4")
 
 
 def section4(bin_dir, work):
@@ -796,15 +893,16 @@ def main():
     ap.add_argument("--profile-notes", default=os.path.join(os.path.dirname(__file__), "profile.md"),
                     help="Markdown appended to bench.md (what the profile showed)")
     ap.add_argument("--render", action="store_true", help="only rewrite bench.md from an existing bench.json")
-    ap.add_argument("--sections", default="1,2,3,4",
+    ap.add_argument("--sections", default="1,2,3,4,5",
                     help="comma-separated sections to run (1 stepping, 2 agreement, 3 percolation run, 4 speed "
-                         "against error); the others keep their results from the existing bench.json")
+                         "against error, 5 the drag control at gd* = 1); the others keep their results from the "
+                         "existing bench.json")
     ap.add_argument("--reuse-liggghts", action="store_true",
-                    help="section 3: reuse the cached LIGGGHTS percolation run if its inputs are unchanged")
+                    help="sections 3 and 5: reuse the cached LIGGGHTS percolation run if its inputs are unchanged")
     a = ap.parse_args()
     sections = {int(x) for x in a.sections.split(",") if x.strip()}
-    if not sections <= {1, 2, 3, 4}:
-        raise SystemExit(f"bench: error: --sections takes numbers from 1 to 4, not {a.sections}")
+    if not sections <= {1, 2, 3, 4, 5}:
+        raise SystemExit(f"bench: error: --sections takes numbers from 1 to 5, not {a.sections}")
     if a.render:
         with open(os.path.join(a.out, "bench.json")) as f:
             res = json.load(f)
@@ -816,7 +914,8 @@ def main():
 
     bin_dir = os.path.abspath(a.bin)
     bench = os.path.join(bin_dir, "percola-bench")
-    needed = (["percola-bench"] if sections & {1, 2} else []) + (["percola-prepare", "percola-shear"] if sections & {3, 4} else []) \
+    needed = (["percola-bench"] if sections & {1, 2} else []) + (["percola-prepare", "percola-shear"] if sections & {3, 4, 5} else []) \
+        + (["percola-equilibrate"] if 5 in sections else []) \
         + (["percola-dt-errors"] if 4 in sections else [])
     for exe in needed:
         if not os.path.exists(os.path.join(bin_dir, exe)):
@@ -838,7 +937,7 @@ def main():
     restart = "-var restart ../settle/settled.restart"
 
     old = {}
-    if os.path.exists(os.path.join(out, "bench.json")) and sections != {1, 2, 3, 4}:
+    if os.path.exists(os.path.join(out, "bench.json")) and sections != {1, 2, 3, 4, 5}:
         with open(os.path.join(out, "bench.json")) as f:
             old = json.load(f)
     result = dict(old)
@@ -961,6 +1060,10 @@ def main():
         t_sec = time.monotonic()
         result["speed_vs_error"] = section4(bin_dir, work)
         seconds["4"], dates["4"] = time.monotonic() - t_sec, now()
+    if 5 in sections:
+        t_sec = time.monotonic()
+        result["control_check"] = section5(bin_dir, work, a.reuse_liggghts)
+        seconds["5"], dates["5"] = time.monotonic() - t_sec, now()
 
     _, _, a0 = read_dump(dump)[0]
     t0 = a0["type"]
@@ -1151,6 +1254,50 @@ def markdown_speed_vs_error(res):
     return L
 
 
+def markdown_control(res):
+    L = ["## 5. The drag control at gd* = 1\n"]
+    p = res.get("control_check")
+    if not p:
+        L.append("Not run yet (`bench/run_bench.py --sections 5`).\n")
+        return L
+    r, e = p["runs"], p["equilibrate"]
+    G_ = r["LIGGGHTS"]
+    L.append(f"An independent check of the top of the Letter's range: at gd* = {p['gamma_dot_star']:g} (gamma_dot = "
+             f"{p['gamma_dot']:.3f} 1/s) a bed with no control shears in a band under the top wall (the reference bed "
+             f"stays at phi 0.609, its vrms* 0.22), so both codes get the same per-particle drag on the bed particles, F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) "
+             f"- v_x) with kappa = {p['kappa']:g} (percola `--control drag`; LIGGGHTS `fix addforce` with an atom-style "
+             f"variable). The bed is the sensitivity table's scene (`percola-prepare {p['scene']}`: percola's default "
+             f"material, Y = {p['youngs_modulus_Pa']:g} Pa, nu = {p['poisson']:g}, e = 0.8, mu = 0.5, random monolayer "
+             f"walls), not the reference bed: at gd* = 1 the drag's P0 on the reference bed (Y = 5e6 Pa) is about 6 kPa, "
+             f"P0 / Y = 1.2e-3, where a two-way fine pressed between the top wall and a bed sphere reached its whole "
+             f"radius. It is equilibrated by percola-equilibrate under that drag (`{p['bed']}`: "
+             f"P0 = {p['P0_Pa']:.1f} Pa, band phi {fmt_opt(e.get('phi'), '.4f')}, phi_controlled "
+             f"{e.get('phi_controlled')}, profile linearity error {fmt_opt(e.get('profile_linearity_error'), '.4f')}, "
+             f"bed vrms* {fmt_opt(e.get('v_rms_bed_star'), '.3f')}, control force ratio {fmt_opt(e.get('control_force_ratio'), '.3f')}), then "
+             f"sheared at that P0 (LIGGGHTS: `fix aveforce` with the same extra load) with fines of R = {p['R']} "
+             f"as in section 3: {p['fines']} fines, {p['passes']} passes, one core each, the same pass bookkeeping. "
+             f"If the codes agree and vp* stays flat at high gd*, the cause is the scene or the control, not the engine.\n")
+    L.append("| code | passes | simulated s | CPU s | v_p* | vs LIGGGHTS (comb. SE) | v_rms* | vs LIGGGHTS (comb. SE) | max overlap / r |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    for name, k in (("percola tracer", "percola_tracer"), ("percola two-way", "percola_two-way"), ("LIGGGHTS 3.8", "LIGGGHTS")):
+        x = r[k]
+        dp = f"{x['v_p_star_difference_in_combined_se_vs_liggghts']:+.2f}" if k != "LIGGGHTS" else "-"
+        dr = f"{x['v_rms_star_difference_in_combined_se_vs_liggghts']:+.2f}" if k != "LIGGGHTS" else "-"
+        L.append(f"| {name} | {x['n_passes']} | {x['simulated_time']:.3f} | {fmt_opt(x.get('cpu_seconds'), '.1f')} | "
+                 f"{x['v_p_star']:.4f} ± {x['v_p_star_stderr']:.4f} | {dp} | {x['v_rms_star']:.4f} ± "
+                 f"{x['v_rms_star_stderr']:.4f} | {dr} | {fmt_opt(x.get('max_overlap_ratio'))} |")
+    L.append("")
+    ok = all(abs(r[k][f"{q}_difference_in_combined_se_vs_liggghts"]) < 3
+             for k in ("percola_tracer", "percola_two-way") for q in ("v_p_star", "v_rms_star"))
+    L.append(f"Target (measured, not asserted): vp* and vrms* of both percola couplings within three combined "
+             f"standard errors of LIGGGHTS: **{'met' if ok else 'NOT met'}**. The set-up differences of section 3 "
+             f"apply (the top wall at gamma_dot h(t) in percola and gamma_dot h0 in LIGGGHTS; re-insertion against one "
+             f"batch; the top plane); LIGGGHTS's fines escaped upward {G_['n_escaped']} times." +
+             (" The LIGGGHTS run was REUSED from the cache (`--reuse-liggghts`)." if G_.get("reused_from_cache") else "")
+             + "\n")
+    return L
+
+
 def write_markdown(res, out, notes_path):
     sc, sm = res["scene"], res["summary"]
     L = []
@@ -1244,6 +1391,7 @@ def write_markdown(res, out, notes_path):
              "default) evaluates it in the half-step tangent plane.\n")
     L += markdown_percolation(res)
     L += markdown_speed_vs_error(res)
+    L += markdown_control(res)
     if notes_path and os.path.exists(notes_path):
         L.append(open(notes_path).read().rstrip() + "\n")
     with open(os.path.join(out, "bench.md.tmp"), "w") as f:
