@@ -10,7 +10,7 @@
 
 #include "core/error.hpp"
 #include "neighbour/neighbour_search.hpp"
-#include "neighbour/simd.hpp"
+#include "core/simd.hpp"
 
 namespace percola {
 
@@ -33,15 +33,12 @@ void PlaneContacts::resize(std::size_t n) {
 
 void System::derive_laws() {
   laws_.assign(kNumKinds * kNumKinds, ContactLaw{});
-  pair_laws_.assign(kNumKinds * kNumKinds, PairLaw{});
+  pair_laws_.assign(kNumKinds * kNumKinds, LawFactors{});
   for (int a = 0; a < kNumKinds; ++a)
     for (int b = 0; b < kNumKinds; ++b) {
       const ContactLaw L = material.law(Kind(a), Kind(b));
       laws_[a * kNumKinds + b] = L;
-      // The factors of hertz_mindlin()'s stiffnesses and dampings, for the pair kernel.
-      const double ratio = L.youngs_star > 0 ? std::sqrt(4.0 * L.shear_star / L.youngs_star) : 0.0;
-      pair_laws_[a * kNumKinds + b] = {(4.0 / 3.0) * L.youngs_star, 2.0 * L.youngs_star,
-                                       8.0 * L.shear_star, L.damping, L.friction, ratio};
+      pair_laws_[a * kNumKinds + b] = law_factors(L);
     }
 }
 
@@ -308,11 +305,11 @@ namespace {
 // vector's particles are loaded from the packed copies in cell order (one or two cache
 // lines per particle) and transposed into lanes; a thread's last vector is padded with a
 // pair that cannot touch, so every pair goes through the same vector code wherever a
-// thread's range begins: 1 and 2 threads stay bit-identical. The law is that of
-// hertz_mindlin() for a sphere pair, with the same formulas, rearranged where that saves a
-// square root or a division (one reciprocal for the unit normals, gamma_t from gamma_n and
-// sqrt(S_t / S_n), a per-law constant), so it differs from it by rounding only (IEEE
-// operations, no -ffast-math); pairs out of contact get zero force and zero history.
+// thread's range begins: 1 and 2 threads stay bit-identical. The law is
+// hertz_mindlin_law() of lib/contact/hertz_mindlin.hpp, instantiated on whole vectors, the
+// one that planes and the tracer use on doubles; this kernel adds the geometry (one
+// reciprocal for the unit normals) and sets pairs out of contact to zero force and zero
+// history.
 using namespace simd;
 
 // Four consecutive doubles of each lane's record (at `offset` doubles into a record of
@@ -344,71 +341,37 @@ template <bool Improved>
 [[gnu::always_inline]] inline PairOut contact_law(const PairIn& in, double dt) {
   const vdouble zero = vsplat(0.0);
   const vdouble dx = in.dx, dy = in.dy, dz = in.dz, vx = in.vx, vy = in.vy, vz = in.vz;
-  const vdouble sx = in.sx, sy = in.sy, sz = in.sz, reach = in.reach;
+  const vdouble reach = in.reach;
   const vdouble r2 = dx * dx + dy * dy + dz * dz;
   const vmask touch = r2 < reach * reach;
   const vdouble dist = vsqrt(r2);
   const vdouble inv_dist = vsplat(1.0) / dist;
-  const vdouble nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
+  LawInput<vdouble> c;
+  c.n = {dx * inv_dist, dy * inv_dist, dz * inv_dist};
   const vdouble overlap = reach - dist;
-  const vdouble ov = vselect(touch, overlap, zero);  // keeps the lanes out of contact finite
-  const vdouble sqrt_rd = vsqrt(in.rstar * ov);
-  const vdouble sn = in.sn * sqrt_rd;
-  const vdouble kn = in.kn * sqrt_rd;
-  const vdouble kt = in.kt * sqrt_rd;  // = S_t
-  const vdouble gamma_n = in.damping * vsqrt(sn * in.mstar);
-  const vdouble gamma_t = gamma_n * in.gamma_ratio;  // damping sqrt(S_t m*)
-  const vdouble vn = vx * nx + vy * ny + vz * nz;
-  const vdouble fn = kn * ov - gamma_n * vn;
-  vdouble xx = in.xx, xy = in.xy, xz = in.xz;
-  vdouble vtx, vty, vtz;
+  c.overlap = vselect(touch, overlap, zero);  // keeps the lanes out of contact finite
   if constexpr (Improved) {
-    const vdouble hdt = vsplat(0.5 * dt), vdt = vsplat(dt);
+    const vdouble hdt = vsplat(0.5 * dt);
     const vdouble hx0 = dx - hdt * vx, hy0 = dy - hdt * vy, hz0 = dz - hdt * vz;
     const vdouble inv_hl = vsplat(1.0) / vsqrt(hx0 * hx0 + hy0 * hy0 + hz0 * hz0);
-    const vdouble hx = hx0 * inv_hl, hy = hy0 * inv_hl, hz = hz0 * inv_hl;
-    const vdouble rx = vx - (sy * hz - sz * hy), ry = vy - (sz * hx - sx * hz),
-                  rz = vz - (sx * hy - sy * hx);
-    const vdouble vrh = rx * hx + ry * hy + rz * hz;
-    const vdouble thx = rx - vrh * hx, thy = ry - vrh * hy, thz = rz - vrh * hz;
-    const vdouble xh = xx * hx + xy * hy + xz * hz;
-    xx = xx - xh * hx + thx * vdt, xy = xy - xh * hy + thy * vdt, xz = xz - xh * hz + thz * vdt;
-    const vdouble xn = xx * nx + xy * ny + xz * nz;
-    xx = xx - xn * nx, xy = xy - xn * ny, xz = xz - xn * nz;
-    const vdouble vtn = thx * nx + thy * ny + thz * nz;
-    vtx = thx - vtn * nx, vty = thy - vtn * ny, vtz = thz - vtn * nz;
-  } else {
-    const vdouble vdt = vsplat(dt);
-    const vdouble rx = vx - (sy * nz - sz * ny), ry = vy - (sz * nx - sx * nz),
-                  rz = vz - (sx * ny - sy * nx);
-    const vdouble vrn = rx * nx + ry * ny + rz * nz;
-    vtx = rx - vrn * nx, vty = ry - vrn * ny, vtz = rz - vrn * nz;
-    xx = xx + vtx * vdt, xy = xy + vty * vdt, xz = xz + vtz * vdt;
-    const vdouble xn = xx * nx + xy * ny + xz * nz;
-    xx = xx - xn * nx, xy = xy - xn * ny, xz = xz - xn * nz;
+    c.h = {hx0 * inv_hl, hy0 * inv_hl, hz0 * inv_hl};
   }
-  // Coulomb test on the spring alone; no damping while sliding. Both outcomes, then a
-  // choice of values.
-  const vdouble mkt = -kt;
-  vdouble ftx = mkt * xx, fty = mkt * xy, ftz = mkt * xz;
-  const vdouble spring2 = ftx * ftx + fty * fty + ftz * ftz;
-  const vdouble limit = in.mu * vabs(fn);
-  const vmask slide = spring2 > limit * limit;
-  const vdouble scale = limit / vsqrt(vselect(slide, spring2, vsplat(1.0)));
-  const vdouble sxx = xx * scale, sxy = xy * scale, sxz = xz * scale;
-  const vdouble slx = mkt * sxx, sly = mkt * sxy, slz = mkt * sxz;
-  const vdouble stx = ftx - gamma_t * vtx, sty = fty - gamma_t * vty, stz = ftz - gamma_t * vtz;
-  xx = vselect(slide, sxx, xx), xy = vselect(slide, sxy, xy), xz = vselect(slide, sxz, xz);
-  ftx = vselect(slide, slx, stx), fty = vselect(slide, sly, sty), ftz = vselect(slide, slz, stz);
+  c.v = {vx, vy, vz};
+  c.spin = {in.sx, in.sy, in.sz};
+  c.radius_star = in.rstar, c.mass_star = in.mstar;
+  c.kn = in.kn, c.sn = in.sn, c.kt = in.kt, c.damping = in.damping, c.friction = in.mu;
+  c.gamma_ratio = in.gamma_ratio;
+  Vec3<vdouble> xi{in.xx, in.xy, in.xz};
+  const LawOutput<vdouble> law = hertz_mindlin_law<Improved>(c, dt, xi);
   PairOut out;
   out.touch = touch;
-  out.xx = vselect(touch, xx, zero), out.xy = vselect(touch, xy, zero), out.xz = vselect(touch, xz, zero);
-  out.fx = vselect(touch, fn * nx + ftx, zero);
-  out.fy = vselect(touch, fn * ny + fty, zero);
-  out.fz = vselect(touch, fn * nz + ftz, zero);
-  out.cx = vselect(touch, ny * ftz - nz * fty, zero);
-  out.cy = vselect(touch, nz * ftx - nx * ftz, zero);
-  out.cz = vselect(touch, nx * fty - ny * ftx, zero);
+  out.xx = vselect(touch, xi.x, zero), out.xy = vselect(touch, xi.y, zero), out.xz = vselect(touch, xi.z, zero);
+  out.fx = vselect(touch, law.force.x, zero);
+  out.fy = vselect(touch, law.force.y, zero);
+  out.fz = vselect(touch, law.force.z, zero);
+  out.cx = vselect(touch, law.n_x_ft.x, zero);
+  out.cy = vselect(touch, law.n_x_ft.y, zero);
+  out.cz = vselect(touch, law.n_x_ft.z, zero);
   out.overlap = vselect(touch, overlap, zero);
   return out;
 }
@@ -760,7 +723,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   const double* layer_accel = layer_accel_.data();
   const std::size_t layers = params.control == ProfileControl::Layer ? layer_accel_.size() : 0;
   const double layers_per_metre = layers > 0 ? double(layers) / gap() : 0.0;
-  const ContactLaw* laws = laws_.data();
+  const LawFactors* laws = pair_laws_.data();
   // Particles in cell order (neighbours' pair slots lie close together); a particle's
   // sum does not depend on the order in which particles are visited.
   for (std::size_t s = s0; s < s1; ++s) {

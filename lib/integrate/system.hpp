@@ -200,13 +200,6 @@ class System {
   void derive_laws();
   void transfer_histories();
 
-  // The Hertz-Mindlin constants of a pair law in the form the pair kernel uses them.
-  struct PairLaw {
-    double kn = 0, sn = 0, kt = 0;  // (4/3) Y*, 2 Y*, 8 G* (times sqrt(R* delta): k_n, S_n, k_t)
-    double damping = 0, friction = 0;
-    double gamma_ratio = 0;  // gamma_t / gamma_n = sqrt(S_t / S_n) = sqrt(4 G* / Y*)
-  };
-
   // The particles as the pair kernel reads them, copied at every force evaluation in the
   // pair list's cell order (PairTable::order), each in one or two cache lines; two more
   // slots hold a pair that never touches, for padding.
@@ -220,7 +213,7 @@ class System {
   std::vector<double> layer_integral_, layer_accel_;  // per control layer: m, m/s^2
   std::vector<double> layer_mass_, layer_error_;      // scratch of update_layer_control()
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
-  std::vector<PairLaw> pair_laws_;  // the same, for the pair kernel
+  std::vector<LawFactors> pair_laws_;  // the same, as the law uses them
   std::vector<PackedPosition> packed_position_;
   // Per slot, the running sums of the pair forces and torques on its particle, kept by the
   // thread that owns the slot (zero between evaluations).

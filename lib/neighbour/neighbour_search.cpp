@@ -7,7 +7,7 @@
 
 #include "core/error.hpp"
 #include "core/material.hpp"
-#include "neighbour/simd.hpp"
+#include "core/simd.hpp"
 #include "io/format.hpp"
 
 namespace percola {

@@ -8,7 +8,7 @@
 #include <limits>
 
 #include "core/error.hpp"
-#include "neighbour/simd.hpp"
+#include "core/simd.hpp"
 #include "io/format.hpp"
 
 namespace percola::percolation {
@@ -122,8 +122,8 @@ struct TracerFines::StepKinematics {
 };
 
 void TracerFines::refresh_laws(const System& s) {
-  laws_.assign(kNumKinds, ContactLaw{});
-  for (int k = 0; k < kNumKinds; ++k) laws_[k] = s.material.law(Kind::Fine, Kind(k));
+  laws_.assign(kNumKinds, LawFactors{});
+  for (int k = 0; k < kNumKinds; ++k) laws_[k] = law_factors(s.material.law(Kind::Fine, Kind(k)));
 }
 
 void TracerFines::configure(const System& s, std::size_t count, double r, double m,
@@ -380,7 +380,7 @@ double TracerFines::compute_force(std::size_t k, const System& s, const BedStepS
   double Fx = 0, Fy = 0, Fz = 0, Tx = 0, Ty = 0, Tz = 0;
   double max_ratio = 0;
 
-  auto apply = [&](ContactInput& c, const ContactLaw& law, Vec3d& xi) {
+  auto apply = [&](ContactInput& c, const LawFactors& law, Vec3d& xi) {
     const ContactOutput out = hertz_mindlin(c, law, h, scheme, xi);
     Fx += out.force.x, Fy += out.force.y, Fz += out.force.z;
     Tx -= r * out.normal_x_tangential.x, Ty -= r * out.normal_x_tangential.y,

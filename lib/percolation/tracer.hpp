@@ -115,7 +115,7 @@ class TracerFines {
   std::int64_t substeps_ = 1;
   double skin_ = 0;
   BedInterpolation interpolation_ = BedInterpolation::Hermite;
-  std::vector<ContactLaw> laws_;  // fine against each kind
+  std::vector<LawFactors> laws_;  // fine against each kind
   // Neighbour-list reference: unwrapped fine positions, and every System particle's
   // position and image counters, at the last global build.
   std::vector<double> ref_x_, ref_y_, ref_z_;

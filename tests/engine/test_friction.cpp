@@ -6,15 +6,28 @@
 #include <cmath>
 
 #include "contact/hertz_mindlin.hpp"
+#include "law_lanes.hpp"
 
 namespace percola {
 namespace {
 
-TEST(Friction, RampStickSlipStick) {
+// Each test runs on both instantiations of the one law: on doubles (planes, tracer) and
+// on whole vectors as the pair kernel evaluates it (law_lanes.hpp).
+template <bool Vector>
+ContactOutput evaluate(const ContactInput& c, const LawFactors& f, double dt, Integrator scheme, Vec3d& xi) {
+  if constexpr (Vector)
+    return test::hertz_mindlin_lanes(c, f, dt, scheme, xi);
+  else
+    return hertz_mindlin(c, f, dt, scheme, xi);
+}
+
+template <bool Vector>
+void ramp_stick_slip_stick() {
   MaterialTable mat;
   mat.set_all_friction(0.5);
   mat.set_all_restitution(0.8);
   const ContactLaw law = mat.law(Kind::Bed, Kind::Bed);
+  const LawFactors factors = law_factors(law);
   ContactInput c;
   c.normal = c.half_normal = {0, 1, 0};
   c.overlap = 1e-5;
@@ -31,7 +44,7 @@ TEST(Friction, RampStickSlipStick) {
   int slip_steps = 0;
   for (int k = 0; k < 20000; ++k) {
     c.velocity = {speed, 0, 0};
-    const auto out = hertz_mindlin(c, law, dt, Integrator::Classic, xi);
+    const auto out = evaluate<Vector>(c, factors, dt, Integrator::Classic, xi);
     displacement += speed * dt;
     const double spring = kt * std::sqrt(dot(xi, xi));
     const double ft = std::hypot(out.force.x, out.force.z);
@@ -53,7 +66,7 @@ TEST(Friction, RampStickSlipStick) {
   double back = 0;
   for (int k = 0; k < 100; ++k) {
     c.velocity = {-speed, 0, 0};
-    const auto out = hertz_mindlin(c, law, dt, Integrator::Classic, xi);
+    const auto out = evaluate<Vector>(c, factors, dt, Integrator::Classic, xi);
     back += speed * dt;
     const double spring = kt * std::sqrt(dot(xi, xi));
     EXPECT_NEAR(spring, kt * (xi_at_reversal - back), 1e-9 * cap) << "step " << k;
@@ -62,12 +75,15 @@ TEST(Friction, RampStickSlipStick) {
     EXPECT_LT(ft, cap);
   }
 }
+TEST(Friction, RampStickSlipStick) { ramp_stick_slip_stick<false>(); }
+TEST(Friction, RampStickSlipStickPairKernel) { ramp_stick_slip_stick<true>(); }
 
 // The rotation terms: a sphere rolling on a plane without slip (v = omega x r) has zero
 // tangential relative velocity at the contact point, so its history does not grow.
-TEST(Friction, RollingWithoutSlipLoadsNoSpring) {
+template <bool Vector>
+void rolling_without_slip() {
   MaterialTable mat;
-  const ContactLaw law = mat.law(Kind::Bed, Kind::BottomWall);
+  const LawFactors factors = law_factors(mat.law(Kind::Bed, Kind::BottomWall));
   ContactInput c;
   c.normal = c.half_normal = {0, 1, 0};
   c.overlap = 1e-6;
@@ -78,9 +94,11 @@ TEST(Friction, RollingWithoutSlipLoadsNoSpring) {
   c.velocity = {v, 0, 0};
   c.spin = {0, 0, r * (-v / r)};
   Vec3d xi;
-  for (int k = 0; k < 100; ++k) hertz_mindlin(c, law, 1e-6, Integrator::Improved, xi);
+  for (int k = 0; k < 100; ++k) evaluate<Vector>(c, factors, 1e-6, Integrator::Improved, xi);
   EXPECT_LT(std::sqrt(dot(xi, xi)), 1e-18);
 }
+TEST(Friction, RollingWithoutSlipLoadsNoSpring) { rolling_without_slip<false>(); }
+TEST(Friction, RollingWithoutSlipLoadsNoSpringPairKernel) { rolling_without_slip<true>(); }
 
 }  // namespace
 }  // namespace percola

@@ -62,11 +62,14 @@ TEST(Restart, CheckpointContinuesBitForBit) {
   ASSERT_GT(whole.contact_histories().size(), 100u);
   System first = whole;
   whole.run(n);
+  const std::uint64_t start = first.step_count;
   first.run(n / 2);
+  // Mid-list: the shear field of the skin criterion has strained since the last build,
+  // and the file carries that strain (a step just after a rebuild has none yet).
+  while (first.affine_strain() == 0.0 && first.step_count - start < n - 1) first.step();
+  const std::uint64_t done = first.step_count - start;
   const std::string path =
       (std::filesystem::temp_directory_path() / ("percola_restart_" + std::to_string(::getpid()) + ".h5")).string();
-  // Mid-list: the shear field of the skin criterion has strained since the last build,
-  // and the file carries that strain.
   EXPECT_NE(first.affine_strain(), 0.0);
   write_checkpoint(path, first, "test", "restart test");
   System resumed = read_checkpoint(path);
@@ -74,7 +77,7 @@ TEST(Restart, CheckpointContinuesBitForBit) {
   EXPECT_EQ(resumed.affine_height(), first.affine_height());
   resumed.params.threads = 1;
   std::filesystem::remove(path);
-  resumed.run(n - n / 2);
+  resumed.run(n - done);
   expect_identical(whole, resumed);
   EXPECT_GT(whole.stats.neighbour_builds, 5u);
 }
