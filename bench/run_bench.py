@@ -65,6 +65,18 @@ def loadavg():
         return float(f.read().split()[0])
 
 
+def git_commit():
+    """The commit of the working tree the binaries were built from (with + where it has changes)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        c = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True).stdout.strip()
+        return c + ("+" if dirty else "")
+    except OSError:
+        return "unknown"
+
+
 def sha(path):
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
@@ -385,7 +397,8 @@ def shear_run(bin_dir, bed, cwd, tag, R, coupling, gamma_dot, p0, passes, fines,
     return j
 
 
-def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt, reuse, kappa=0.0, load=None):
+def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt, reuse, kappa=0.0, load=None,
+                         planes=False):
     """The same run in LIGGGHTS: the percola bed as a data file (both codes start from the same
     state), fines as atom type 4 placed at t = 0 just below the top plane as percola inserts them
     (centre 1.01 fine radii below it, random x, z where they overlap nothing, the top wall's x
@@ -393,7 +406,10 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     system at the fine's timestep; run in chunks until `passes` fines are below the band. With
     kappa > 0 the bed particles (type 1) get percola's per-particle drag, fix addforce with
     kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x); `load` is the top wall's extra force (N,
-    default the 1000 Pa of the reference scene)."""
+    default the 1000 Pa of the reference scene). With `planes`, the fines (only) also meet
+    percola's two planes behind the walls (fix wall/gran primitive planes: the bottom plane, and
+    the top plane at its initial height, moving in x with the wall), so that they cannot leave
+    through the holes of the walls' monolayers."""
     lig = os.path.join(work, "liggghts")
     os.makedirs(lig, exist_ok=True)
     rng = np.random.default_rng(20261213)
@@ -442,7 +458,11 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     y_low = bed["y_bottom"] + BAND[0] * h0 - 0.2 * d
     n_top = int((kind == 2).sum())
     fy = -(P_TOP * Lx * Lz if load is None else load) / n_top
-    drag = "" if not kappa else (
+    drag = "" if not planes else (
+        f"fix pbot fines wall/gran model hertz tangential history primitive type 2 yplane {bed['y_bottom']!r}\n"
+        f"fix ptop fines wall/gran model hertz tangential history primitive type 3 yplane {bed['top_y']!r} "
+        f"shear x {vw!r}\n")
+    drag += "" if not kappa else (
         f"variable fdrag atom {kappa!r}*{gamma_dot!r}*mass*({gamma_dot!r}*(y-{bed['y_bottom']!r})-vx)\n"
         "fix ctl bed addforce v_fdrag 0.0 0.0\n")
     script = f"""# percolation run of the benchmark (section 3), written by bench/run_bench.py
@@ -755,7 +775,7 @@ def section5(bin_dir, work, reuse):
                                                 bed["P0"], PASSES5, FINES5, MAX_TIME5, bed["dt_fraction"], kappa=KAPPA5)
     dt_fine = runs["percola_two-way"]["dt_fine"]
     runs["LIGGGHTS"] = liggghts_percolation(bed, w5, R5, gamma_dot, FINES5, PASSES5, MAX_TIME5, dt_fine, reuse,
-                                            kappa=KAPPA5, load=bed["applied_force"])
+                                            kappa=KAPPA5, load=bed["applied_force"], planes=True)
     L = runs["LIGGGHTS"]
     for k in ("percola_tracer", "percola_two-way"):
         P = runs[k]
@@ -765,7 +785,7 @@ def section5(bin_dir, work, reuse):
             "scene": " ".join(SCENE5), "youngs_modulus_Pa": bed["youngs"], "poisson": bed["poisson"],
             "equilibrate": {k: eq.get(k) for k in ("P0", "phi", "phi_controlled", "control", "kappa",
                                                    "control_force_ratio", "profile_linearity_error", "v_rms_bed_star")},
-            "fines": FINES5, "passes": PASSES5, "max_time_s": MAX_TIME5, "dt_bed_s": bed["dt_bed"],
+            "percola_commit": git_commit(), "fines": FINES5, "passes": PASSES5, "max_time_s": MAX_TIME5, "dt_bed_s": bed["dt_bed"],
             "bed": os.path.relpath(bed_path, os.path.dirname(work)), "runs": runs}
 
 
@@ -1275,7 +1295,12 @@ def markdown_control(res):
              f"{e.get('phi_controlled')}, profile linearity error {fmt_opt(e.get('profile_linearity_error'), '.4f')}, "
              f"bed vrms* {fmt_opt(e.get('v_rms_bed_star'), '.3f')}, control force ratio {fmt_opt(e.get('control_force_ratio'), '.3f')}), then "
              f"sheared at that P0 (LIGGGHTS: `fix aveforce` with the same extra load) with fines of R = {p['R']} "
-             f"as in section 3: {p['fines']} fines, {p['passes']} passes, one core each, the same pass bookkeeping. "
+             f"as in section 3: {p['fines']} fines, {p['passes']} passes, one core each, the same pass bookkeeping; "
+             f"LIGGGHTS's fines also meet percola's two planes behind the walls (`fix wall/gran` primitive planes for "
+             f"the fines only; the top one fixed at the top plane's initial height, moving in x at the wall's speed), "
+             f"without which they left through the holes of the top monolayer, which the wall hits at "
+             f"gamma_dot h = {p['runs']['LIGGGHTS']['wall_speed_m_s']:.2f} m/s. percola "
+             f"built from commit {p.get('percola_commit', 'unknown')}. "
              f"If the codes agree and vp* stays flat at high gd*, the cause is the scene or the control, not the engine.\n")
     L.append("| code | passes | simulated s | CPU s | v_p* | vs LIGGGHTS (comb. SE) | v_rms* | vs LIGGGHTS (comb. SE) | max overlap / r |")
     L.append("|---|---|---|---|---|---|---|---|---|")
