@@ -7,6 +7,7 @@
 #include "integrate/pair_kernel.hpp"
 #include "integrate/profile_control.hpp"
 #include "integrate/system.hpp"
+#include "integrate/verlet.hpp"
 
 namespace percola {
 
@@ -193,13 +194,8 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
     }
     p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
     p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;
-    if (kick && is_integrated(kind)) {
-      // The second half kick of the step, as in kick_drift().
-      const double im = half / p.mass[k];
-      const double ii = half / (0.4 * p.mass[k] * r * r);
-      p.vx[k] = p.vx[k] + fx * im, p.vy[k] = p.vy[k] + fy * im, p.vz[k] = p.vz[k] + fz * im;
-      p.wx[k] = p.wx[k] + tx * ii, p.wy[k] = p.wy[k] + ty * ii, p.wz[k] = p.wz[k] + tz * ii;
-    }
+    // The second half kick of the step (the post-force half of velocity Verlet).
+    if (kick && is_integrated(kind)) verlet::half_kick(p, k, half, fx, fy, fz, tx, ty, tz);
   }
   if (planned && T > 1) {
     ThreadTimes& times = thread_times_[t];
@@ -209,24 +205,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
 }
 
 void System::finish_forces(double max_ratio) {
-  auto& p = particles;
-  const std::size_t n = p.size();
-  // The rigid top wall: its particles' contact forces and the top plane's reactions,
-  // summed in index order. Without a particle on the top plane its reactions are +0,
-  // which change no sum here (one that starts at +0 and adds no -0 never is -0), so
-  // then only the wall's particles are visited.
-  double bx = 0, by = 0, bz = 0;
-  const bool listed = build_x_.size() == n && !top_plane_touched_.value.load(std::memory_order_relaxed);
-  const std::size_t count = listed ? top_members_.size() : n;
-  for (std::size_t e = 0; e < count; ++e) {
-    const std::size_t k = listed ? top_members_[e] : e;
-    if (p.kind_of(k) == Kind::TopWall) {
-      bx += p.fx[k], by += p.fy[k], bz += p.fz[k];
-    } else if (is_integrated(p.kind_of(k))) {
-      bx += planes_.top_fx[k], by += planes_.top_fy[k], bz += planes_.top_fz[k];
-    }
-  }
-  top.contact_fx = bx, top.contact_fy = by, top.contact_fz = bz;
+  sum_top_wall_reaction();
   stats.last_max_overlap_ratio = max_ratio;
   stats.max_overlap_ratio = std::max(stats.max_overlap_ratio, max_ratio);
 }

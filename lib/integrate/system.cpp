@@ -10,7 +10,7 @@
 
 #include "core/error.hpp"
 #include "neighbour/neighbour_search.hpp"
-#include "core/simd.hpp"
+#include "integrate/verlet.hpp"
 
 namespace percola {
 
@@ -69,87 +69,6 @@ void System::set_timestep_fraction(double fraction) {
   params.dt = rayleigh_timestep(fraction);
 }
 
-void System::sync_top_particles() {
-  auto& p = particles;
-  const bool listed = build_x_.size() == p.size();  // top_members_ is that of these particles
-  const std::size_t count = listed ? top_members_.size() : p.size();
-  for (std::size_t e = 0; e < count; ++e) {
-    const std::size_t k = listed ? top_members_[e] : e;
-    if (p.kind_of(k) != Kind::TopWall) continue;
-    p.vx[k] = top.vx;
-    p.vy[k] = top.vy;
-    p.vz[k] = top.vz;
-    p.wx[k] = p.wy[k] = p.wz[k] = 0;
-  }
-}
-
-
-
-namespace {
-using namespace simd;
-
-// The first half of a velocity-Verlet step for particles [k0, k1): integrated particles get
-// half a kick from their forces and drift a whole step; top-wall particles move with the
-// body (velocity `tv`, no spin); frozen ones stay. In vectors of kVec particles, the last
-// one padded, so that every particle goes through the same instructions wherever a
-// thread's range begins (a vectorised loop with a scalar remainder could round
-// differently in the two, e.g. where a multiply and an add are fused). Returns the largest
-// squared displacement since the neighbour build.
-double kick_drift(Particles& p, const double* bx, const double* by, const double* bz,
-                  std::size_t k0, std::size_t k1, double half, double dt, double tvx, double tvy,
-                  double tvz) {
-  double* const pos[3] = {p.x.data(), p.y.data(), p.z.data()};
-  double* const vel[3] = {p.vx.data(), p.vy.data(), p.vz.data()};
-  double* const spin[3] = {p.wx.data(), p.wy.data(), p.wz.data()};
-  const double* const force[3] = {p.fx.data(), p.fy.data(), p.fz.data()};
-  const double* const torque[3] = {p.tx.data(), p.ty.data(), p.tz.data()};
-  const double* const build[3] = {bx, by, bz};
-  const vdouble tv[3] = {vsplat(tvx), vsplat(tvy), vsplat(tvz)};
-  const vdouble vdt = vsplat(dt), vhalf = vsplat(half), zero = vsplat(0.0);
-  vdouble worst = zero;
-  for (std::size_t k = k0; k < k1; k += kVec) {
-    const int lanes = k1 - k < std::size_t(kVec) ? int(k1 - k) : kVec;
-    // Lanes beyond the range: a frozen particle of unit mass and radius at rest.
-    auto get = [&](const double* a, double pad) {
-      if (lanes == kVec) return vload(a + k);
-      vdouble v = vsplat(pad);
-      for (int l = 0; l < lanes; ++l) v[l] = a[k + l];
-      return v;
-    };
-    auto put = [&](double* a, vdouble v) {
-      if (lanes == kVec) return vstore(a + k, v);
-      for (int l = 0; l < lanes; ++l) a[k + l] = v[l];
-    };
-    vmask integrated = vmask{} , rigid = vmask{};
-    for (int l = 0; l < lanes; ++l) {
-      const Kind kind = p.kind_of(k + l);
-      integrated[l] = is_integrated(kind) ? -1 : 0;
-      rigid[l] = kind == Kind::TopWall ? -1 : 0;
-    }
-    const vdouble m = get(p.mass.data(), 1.0), r = get(p.radius.data(), 1.0);
-    const vdouble im = vhalf / m;
-    const vdouble ii = vhalf / (vsplat(0.4) * m * r * r);  // Particles::inertia
-    vdouble d2 = zero;
-    for (int c = 0; c < 3; ++c) {
-      const vdouble x = get(pos[c], 0.0), v = get(vel[c], 0.0), w = get(spin[c], 0.0);
-      const vdouble nv = v + get(force[c], 0.0) * im;
-      const vdouble nw = w + get(torque[c], 0.0) * ii;
-      const vdouble xi = x + nv * vdt, xr = x + tv[c] * vdt;
-      const vdouble nx = vselect(integrated, xi, vselect(rigid, xr, x));
-      put(pos[c], nx);
-      put(vel[c], vselect(integrated, nv, vselect(rigid, tv[c], v)));
-      put(spin[c], vselect(integrated, nw, vselect(rigid, zero, w)));
-      const vdouble dx = nx - get(build[c], 0.0);
-      d2 = d2 + dx * dx;
-    }
-    worst = vselect(d2 > worst, d2, worst);
-  }
-  double out = 0;
-  for (int l = 0; l < kVec; ++l) out = std::max(out, worst[l]);
-  return out;
-}
-}  // namespace
-
 double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt, double lo[3],
                              double hi[3]) {
   auto& p = particles;
@@ -160,18 +79,7 @@ double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double
   double lx = lo[0], ly = lo[1], lz = lo[2], hx = hi[0], hy = hi[1], hz = hi[2];
   for (std::size_t s = s0; s < s1; ++s) {
     const std::uint32_t k = order[s];
-    const Kind kind = p.kind_of(k);
-    if (is_integrated(kind)) {
-      const double im = half / p.mass[k];
-      const double ii = half / (0.4 * p.mass[k] * p.radius[k] * p.radius[k]);  // Particles::inertia
-      p.vx[k] = p.vx[k] + p.fx[k] * im, p.vy[k] = p.vy[k] + p.fy[k] * im, p.vz[k] = p.vz[k] + p.fz[k] * im;
-      p.wx[k] = p.wx[k] + p.tx[k] * ii, p.wy[k] = p.wy[k] + p.ty[k] * ii, p.wz[k] = p.wz[k] + p.tz[k] * ii;
-      p.x[k] = p.x[k] + p.vx[k] * dt, p.y[k] = p.y[k] + p.vy[k] * dt, p.z[k] = p.z[k] + p.vz[k] * dt;
-    } else if (kind == Kind::TopWall) {
-      p.x[k] = p.x[k] + tvx * dt, p.y[k] = p.y[k] + tvy * dt, p.z[k] = p.z[k] + tvz * dt;
-      p.vx[k] = tvx, p.vy[k] = tvy, p.vz[k] = tvz;
-      p.wx[k] = p.wy[k] = p.wz[k] = 0;
-    }
+    verlet::pre_force(p, k, p.kind_of(k), half, dt, tvx, tvy, tvz);
     packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
     packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
     // The displacement since the build relative to the shear field.
@@ -193,16 +101,8 @@ void System::step() {
 
   // The top wall (free in y and z): half a kick from the forces of the last evaluation;
   // its x velocity is prescribed; then it moves a whole step.
-  if (top.mass > 0) {
-    const double g = params.gravity;
-    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
-    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
-  }
-  switch (top.drive) {
-    case WallDrive::Shear: top.vx = params.gamma_dot * gap(); break;
-    case WallDrive::ConstantSpeed: top.vx = top.drive_speed; break;
-    case WallDrive::Fixed: top.vx = 0; break;
-  }
+  kick_top_wall(half);
+  drive_top_wall();
   top.y += top.vy * dt;
   top.x_offset += top.vx * dt;
   top.z_offset += top.vz * dt;
@@ -268,8 +168,7 @@ void System::step() {
     }
   } else {
     // The list is out of date (particles were added): index order, no packing.
-    std::vector<double> none(n, 0.0);
-    kick_drift(p, none.data(), none.data(), none.data(), 0, n, half, dt, top.vx, top.vy, top.vz);
+    for (std::size_t k = 0; k < n; ++k) verlet::pre_force(p, k, p.kind_of(k), half, dt, top.vx, top.vy, top.vz);
   }
   // A rebuild when the displacements relative to the flow may have used up the skin.
   if (rebuild) rebuild_neighbours();
@@ -277,11 +176,7 @@ void System::step() {
   // Forces, then the second half kick of the particles (inside the same pass) and of the
   // top wall, whose particles follow it.
   if (!forces_done) evaluate_forces(true, rebuild);
-  if (top.mass > 0) {
-    const double g = params.gravity;
-    if (top.free_y) top.vy += (top.contact_fy - top.mass * g - top.applied_force) / top.mass * half;
-    if (top.free_z) top.vz += top.contact_fz / top.mass * half;
-  }
+  kick_top_wall(half);
   sync_top_particles();
   time += dt;
   ++step_count;

@@ -194,6 +194,11 @@ class System {
   // gather tails (below) for those ranges.
   void partition_for_threads(int threads);
   void wrap_positions();
+  // The top wall (top_wall.cpp): half a kick of the body from the last forces; its
+  // prescribed x velocity; the sum of the bed's forces on it from the last evaluation.
+  void kick_top_wall(double half);
+  void drive_top_wall();
+  void sum_top_wall_reaction();
   void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
                   const std::vector<double>& zb);
   void sync_top_particles();
