@@ -98,11 +98,9 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   // Each particle's sum of its pair terms, in list order: its owner's running sum, then
   // the later threads' terms. Then planes, gravity and the stabilising force.
   const double g = params.gravity;
-  const double kgd = params.control == ProfileControl::Drag ? params.kappa * params.gamma_dot : 0.0;
   const double y_bottom = box.y_bottom;
-  const double* layer_accel = layer_accel_.data();
-  const std::size_t layers = params.control == ProfileControl::Layer ? layer_accel_.size() : 0;
-  const double layers_per_metre = layers > 0 ? double(layers) / gap() : 0.0;
+  const ControlField control = control_field();
+  const bool controlled = control.active();
   const LawFactors* laws = pair_laws_.data();
   // Particles in cell order (neighbours' pair slots lie close together); a particle's
   // sum does not depend on the order in which particles are visited.
@@ -185,12 +183,8 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
         planes_.top_fx[k] = planes_.top_fy[k] = planes_.top_fz[k] = 0;
       }
       fy -= m * g;
-      // docs/model.md, "Scene and walls": F_x = kappa gamma_dot m (gamma_dot (y - y_bottom) - v_x), bed only.
-      if (kind == Kind::Bed && kgd != 0)
-        fx += kgd * m * (params.gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
-      // docs/model.md, "Profile control": the layer's acceleration, the same for all its bed particles.
-      if (kind == Kind::Bed && layers > 0)
-        fx += m * layer_accel[layer_index(p.y[k] - y_bottom, layers_per_metre, layers)];
+      // docs/model.md, "Profile control": the drag or the layer's acceleration, bed only.
+      if (kind == Kind::Bed && controlled) fx = control.add_force_x(fx, m, p.y[k], p.vx[k]);
     }
     p.fx[k] = fx, p.fy[k] = fy, p.fz[k] = fz;
     p.tx[k] = tx, p.ty[k] = ty, p.tz[k] = tz;

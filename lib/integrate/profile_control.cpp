@@ -26,13 +26,54 @@ namespace {
 constexpr double kFrictionLoad = 0.5, kLinearity = 0.05, kHighShear = 10, kStable = 0.3;
 }  // namespace
 
+double LayerControl::proportional_gain(double gamma_dot, double g, double h, double dt, double gain) {
+  if (!(gamma_dot > 0) || !(dt > 0) || !(h > 0)) return 0;
+  const double low = kFrictionLoad * g / (kLinearity * gamma_dot * h);
+  const double high = kHighShear * gamma_dot;
+  return std::min(kStable / dt, gain * std::max(low, high));
+}
+
+void LayerControl::update(const Particles& p, double y_bottom, double h, double d, double gamma_dot, double dt,
+                          double kp, double integral_factor) {
+  if (kp == 0) {
+    std::fill(acceleration_.begin(), acceleration_.end(), 0.0);
+    return;
+  }
+  if (integral_.empty()) {
+    const std::size_t layers = std::size_t(std::max(1L, std::lround(h / d)));
+    integral_.assign(layers, 0.0);
+    acceleration_.assign(layers, 0.0);
+  }
+  const std::size_t layers = integral_.size();
+  mass_.assign(layers, 0.0);
+  error_.assign(layers, 0.0);
+  const double per_metre = double(layers) / h;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.kind_of(k) != Kind::Bed) continue;
+    const std::size_t l = layer_index(p.y[k] - y_bottom, per_metre, layers);
+    mass_[l] += p.mass[k];
+    error_[l] += p.mass[k] * (gamma_dot * (p.y[k] - y_bottom) - p.vx[k]);
+  }
+  const double ki = integral_factor * kp * kp;
+  // The layers next to the walls are left to the walls: there the wall particles, at rest
+  // or at the wall's speed gamma_dot h with their centres a radius inside the planes, hold
+  // the bed off the target by about gamma_dot r, and a control would only fight them.
+  for (std::size_t l = layers > 2 ? 1 : 0; l < (layers > 2 ? layers - 1 : layers); ++l) {
+    const double e = mass_[l] > 0 ? error_[l] / mass_[l] : 0.0;
+    integral_[l] += e * dt;
+    acceleration_[l] = kp * e + ki * integral_[l];
+  }
+}
+
+void LayerControl::restore(std::vector<double> integral, std::vector<double> acceleration) {
+  if (integral.size() != acceleration.size()) throw Error("inconsistent profile-control state");
+  integral_ = std::move(integral);
+  acceleration_ = std::move(acceleration);
+}
+
 double System::control_proportional_gain() const {
-  if (params.control != ProfileControl::Layer || !(params.gamma_dot > 0) || !(params.dt > 0)) return 0;
-  const double h = gap();
-  if (!(h > 0)) return 0;
-  const double low = kFrictionLoad * params.gravity / (kLinearity * params.gamma_dot * h);
-  const double high = kHighShear * params.gamma_dot;
-  return std::min(kStable / params.dt, params.control_gain * std::max(low, high));
+  if (params.control != ProfileControl::Layer) return 0;
+  return LayerControl::proportional_gain(params.gamma_dot, params.gravity, gap(), params.dt, params.control_gain);
 }
 
 std::size_t System::control_layer(double y, std::size_t layers) const {
@@ -40,51 +81,30 @@ std::size_t System::control_layer(double y, std::size_t layers) const {
 }
 
 void System::update_layer_control() {
-  const double kp = control_proportional_gain();
-  if (kp == 0) {
-    std::fill(layer_accel_.begin(), layer_accel_.end(), 0.0);
-    return;
-  }
-  if (layer_integral_.empty()) {
-    const std::size_t layers = std::size_t(std::max(1L, std::lround(gap() / box.d)));
-    layer_integral_.assign(layers, 0.0);
-    layer_accel_.assign(layers, 0.0);
-  }
-  const std::size_t layers = layer_integral_.size();
-  layer_mass_.assign(layers, 0.0);
-  layer_error_.assign(layers, 0.0);
-  const auto& p = particles;
-  const double per_metre = double(layers) / gap();
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.kind_of(k) != Kind::Bed) continue;
-    const std::size_t l = layer_index(p.y[k] - box.y_bottom, per_metre, layers);
-    layer_mass_[l] += p.mass[k];
-    layer_error_[l] += p.mass[k] * (params.gamma_dot * (p.y[k] - box.y_bottom) - p.vx[k]);
-  }
-  const double ki = params.control_integral * kp * kp;
-  // The layers next to the walls are left to the walls: there the wall particles, at rest
-  // or at the wall's speed gamma_dot h with their centres a radius inside the planes, hold
-  // the bed off the target by about gamma_dot r, and a control would only fight them.
-  for (std::size_t l = layers > 2 ? 1 : 0; l < (layers > 2 ? layers - 1 : layers); ++l) {
-    const double e = layer_mass_[l] > 0 ? layer_error_[l] / layer_mass_[l] : 0.0;
-    layer_integral_[l] += e * params.dt;
-    layer_accel_[l] = kp * e + ki * layer_integral_[l];
-  }
+  layer_control_.update(particles, box.y_bottom, gap(), box.d, params.gamma_dot, params.dt,
+                        control_proportional_gain(), params.control_integral);
+}
+
+ControlField System::control_field() const {
+  ControlField c;
+  c.kgd = params.control == ProfileControl::Drag ? params.kappa * params.gamma_dot : 0.0;
+  c.gamma_dot = params.gamma_dot;
+  c.y_bottom = box.y_bottom;
+  const auto& a = layer_control_.acceleration();
+  c.acceleration = a.data();
+  c.layers = params.control == ProfileControl::Layer ? a.size() : 0;
+  c.layers_per_metre = c.layers > 0 ? double(c.layers) / gap() : 0.0;
+  return c;
 }
 
 double System::control_force_x(std::size_t k) const {
   const auto& p = particles;
   if (p.kind_of(k) != Kind::Bed) return 0;
-  if (params.control == ProfileControl::Drag)
-    return params.kappa * params.gamma_dot * p.mass[k] * (params.gamma_dot * (p.y[k] - box.y_bottom) - p.vx[k]);
-  if (layer_accel_.empty()) return 0;
-  return p.mass[k] * layer_accel_[control_layer(p.y[k], layer_accel_.size())];
+  return control_field().add_force_x(0.0, p.mass[k], p.y[k], p.vx[k]);
 }
 
 void System::restore_control_state(std::vector<double> integral, std::vector<double> acceleration) {
-  if (integral.size() != acceleration.size()) throw Error("inconsistent profile-control state");
-  layer_integral_ = std::move(integral);
-  layer_accel_ = std::move(acceleration);
+  layer_control_.restore(std::move(integral), std::move(acceleration));
 }
 
 }  // namespace percola

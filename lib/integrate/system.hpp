@@ -13,6 +13,7 @@
 #include "core/particles.hpp"
 #include "neighbour/neighbour_search.hpp"
 #include "neighbour/pair_table.hpp"
+#include "integrate/profile_control.hpp"
 
 namespace percola {
 
@@ -145,8 +146,8 @@ class System {
   // the acceleration it applied (m/s^2), for checkpoints.
   double control_force_x(std::size_t k) const;
   double control_proportional_gain() const;
-  const std::vector<double>& control_layer_integral() const { return layer_integral_; }
-  const std::vector<double>& control_layer_acceleration() const { return layer_accel_; }
+  const std::vector<double>& control_layer_integral() const { return layer_control_.integral(); }
+  const std::vector<double>& control_layer_acceleration() const { return layer_control_.acceleration(); }
   void restore_control_state(std::vector<double> integral, std::vector<double> acceleration);
   // The layer a height falls in, out of `layers` across the gap.
   std::size_t control_layer(double y, std::size_t layers) const;
@@ -172,6 +173,8 @@ class System {
   // The layer control's accelerations for this step's force evaluation, from the state at
   // the step's start (serial and in index order, so the same for every thread count).
   void update_layer_control();
+  // The control's body force as the force loop and control_force_x() apply it.
+  ControlField control_field() const;
   // Forces from the current state; with `kick`, also the second half kick of the
   // integrated particles (step()). Without `pack`, the packed copies of the particles are
   // taken as current (step() writes them in its first half).
@@ -215,8 +218,7 @@ class System {
     double vx = 0, vy = 0, vz = 0, unused0 = 0, wx = 0, wy = 0, wz = 0, unused1 = 0;
   };
 
-  std::vector<double> layer_integral_, layer_accel_;  // per control layer: m, m/s^2
-  std::vector<double> layer_mass_, layer_error_;      // scratch of update_layer_control()
+  LayerControl layer_control_;
   std::vector<ContactLaw> laws_;  // kind_i * 4 + kind_j
   std::vector<LawFactors> pair_laws_;  // the same, as the law uses them
   std::vector<PackedPosition> packed_position_;

@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "../engine/util.hpp"
+#include "integrate/profile_control.hpp"
 
 namespace percola {
 namespace {
@@ -84,6 +85,46 @@ TEST(ProfileControl, TheIntegralTermLeavesNoSteadyError) {
   EXPECT_LT(squeezed_error(0.0), -0.5);
   // With the integral (critically damped), the particle slides at the target.
   EXPECT_LT(std::abs(squeezed_error(0.25)), 1e-3);
+}
+
+// The layer law on its own (lib/integrate/profile_control.hpp): the gain schedule's two
+// branches and its stability cap, and one update of a layer whose particles lag the target.
+TEST(LayerControl, GainScheduleBranchesAndCap) {
+  const double g = 9.81, h = 0.1, dt = 1e-5;
+  // Low shear: K_p = 0.5 g / (0.05 gamma_dot h) = 981 / gamma_dot at h = 0.1 m.
+  EXPECT_NEAR(LayerControl::proportional_gain(0.5, g, h, dt, 1), 0.5 * g / (0.05 * 0.5 * h), 1e-9);
+  // High shear: K_p = 10 gamma_dot once that is larger (gamma_dot above sqrt(98.1)).
+  EXPECT_NEAR(LayerControl::proportional_gain(40, g, h, dt, 2), 2 * 10 * 40, 1e-9);
+  // The explicit update's cap K_p dt <= 0.3.
+  EXPECT_NEAR(LayerControl::proportional_gain(1e-3, g, h, dt, 1), 0.3 / dt, 1e-6);
+  EXPECT_EQ(LayerControl::proportional_gain(0, g, h, dt, 1), 0.0);
+  EXPECT_EQ(LayerControl::proportional_gain(1, g, 0, dt, 1), 0.0);
+}
+
+TEST(LayerControl, OneUpdateIsProportionalPlusIntegral) {
+  const double d = 0.005, h = 5 * d, gd = 10, dt = 1e-4, kp = 50, ki_factor = 0.25;
+  Particles p;
+  // Two bed particles in layer 2 of 5 (heights 2.2 d and 2.8 d; masses 1 and 3) lagging the
+  // target gamma_dot y by 0.01 and 0.03 m/s; one in the bottom wall layer; a fine (ignored).
+  const double y1 = 2.2 * d, y2 = 2.8 * d;
+  p.add(0, Kind::Bed, 0.5 * d, 1.0, 0, y1, 0, gd * y1 - 0.01, 0, 0);
+  p.add(1, Kind::Bed, 0.5 * d, 3.0, 0, y2, 0, gd * y2 - 0.03, 0, 0);
+  p.add(2, Kind::Bed, 0.5 * d, 1.0, 0, 0.5 * d, 0, -1.0, 0, 0);
+  p.add(3, Kind::Fine, 0.05 * d, 1e-3, 0, y1, 0, 5.0, 0, 0);
+  LayerControl c;
+  c.update(p, 0.0, h, d, gd, dt, kp, ki_factor);
+  ASSERT_EQ(c.acceleration().size(), 5u);
+  const double e = (1.0 * 0.01 + 3.0 * 0.03) / 4.0;  // the layer's mass-weighted error
+  EXPECT_NEAR(c.integral()[2], e * dt, 1e-15);
+  EXPECT_NEAR(c.acceleration()[2], kp * e + ki_factor * kp * kp * e * dt, 1e-12);
+  EXPECT_EQ(c.acceleration()[0], 0.0);  // the wall layer is left alone
+  EXPECT_EQ(c.acceleration()[1], 0.0);  // an empty layer has no error
+  // The same acceleration reaches every bed particle of the layer, in proportion to its mass.
+  ControlField f{0.0, gd, 0.0, c.acceleration().data(), 5, 5 / h};
+  EXPECT_NEAR(f.add_force_x(0.0, 3.0, y2, 0.0) / 3.0, f.add_force_x(0.0, 1.0, y1, 0.0) / 1.0, 1e-15);
+  // With kp = 0 (no shear) the accelerations go to zero.
+  c.update(p, 0.0, h, d, 0.0, dt, 0.0, ki_factor);
+  for (double a : c.acceleration()) EXPECT_EQ(a, 0.0);
 }
 
 }  // namespace
