@@ -1,4 +1,4 @@
-// percola-dt-errors: the errors that the timestep fixes deterministically (issue 8, section 4
+// percola-dt-errors: the errors that the timestep fixes deterministically (section 4
 // of the benchmark), at one timestep fraction of the Rayleigh time:
 //  (i)  a head-on binary Hertz collision of two bed spheres (d = 5 mm) at 1 m/s: restitution
 //       error (measured - e) / e, which this damping law makes exactly zero in continuous
@@ -22,7 +22,7 @@
 
 #include "io/json.hpp"
 #include "scene/scene.hpp"
-#include "util.hpp"  // tests/engine: the empty box of the engine tests
+#include "scene/small_scenes.hpp"
 
 using namespace percola;
 
@@ -36,10 +36,10 @@ struct Impact {
 // fraction `phase` of a step after the first step begins (test_collision.cpp's set-up).
 Impact collide(double e, double v, double fraction, double phase, double youngs, double poisson) {
   const double d = 0.005, r = d / 2;
-  System s = test::empty_system(10 * d, 10 * d, 40 * d, e, 0.5);
+  System s = scenes::empty_system(10 * d, 10 * d, 40 * d, e, 0.5);
   s.material.set_all_youngs(youngs);
   s.material.set_all_poisson(poisson);
-  const double m = test::sphere_mass(r);
+  const double m = scenes::sphere_mass(r);
   const double y0 = 20 * d;
   s.particles.add(0, Kind::Bed, r, m, 5 * d, y0, 5 * d);
   const std::size_t mover = s.particles.add(1, Kind::Bed, r, m, 5 * d, y0 + 2 * r, 5 * d, 0, -v, 0);
@@ -88,7 +88,7 @@ struct Gas {
 };
 
 Gas run_gas(double fraction, double duration, double youngs, double poisson) {
-  System s = test::elastic_gas();
+  System s = scenes::elastic_gas();
   s.material.set_all_youngs(youngs);
   s.material.set_all_poisson(poisson);
   s.set_timestep_fraction(fraction);

@@ -8,7 +8,6 @@ function(percola_stage name)
 endfunction()
 
 if(TARGET percola_core)
-  percola_stage(bench percola_core)
   percola_stage(prepare percola_core)
   percola_stage(equilibrate percola_core)
   percola_stage(shear percola_core)

@@ -1,9 +1,8 @@
 # Tools outside the study chain. percola-hardcases: the programmatic rows of the hard-case
-# catalogue (issue 10; `make -f Makefile.study STUDY=hard`).
+# catalogue (`make -f Makefile.study STUDY=hard`).
 if(TARGET percola_core)
   add_executable(percola-hardcases percola-hardcases.cpp)
   target_link_libraries(percola-hardcases PRIVATE percola_core)
-  target_include_directories(percola-hardcases PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
   target_compile_options(percola-hardcases PRIVATE -Wall -Wextra)
 endif()
 

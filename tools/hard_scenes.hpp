@@ -1,5 +1,5 @@
 #pragma once
-// The small programmatic scenes of the hard-case catalogue (issue 10). The CI forms of
+// The small programmatic scenes of the hard-case catalogue (README, "Hard cases"). The CI forms of
 // rows 4 and 7 live in tests/equilibrate/test_hard_cases.cpp and the saddle of row 5 in
 // tests/engine/test_saddle.cpp; the builders here repeat their set-up (the tests are not
 // edited), so that the catalogue and CI run the same scenes.
@@ -7,14 +7,14 @@
 #include <cstdint>
 
 #include "integrate/system.hpp"
-#include "util.hpp"  // tests/engine
+#include "scene/small_scenes.hpp"
 
 namespace percola::hard {
 
-// The engine tests' small scenes (tests/engine/util.hpp): sphere_mass and empty_system,
+// The engine tests' small scenes (lib/scene/small_scenes.hpp): sphere_mass and empty_system,
 // an empty periodic box with a fixed, massless top plane and no gravity.
-using test::empty_system;
-using test::sphere_mass;
+using scenes::empty_system;
+using scenes::sphere_mass;
 
 // Row 4 (test FineWaitsUntilTheThroatOpens): three frozen bed spheres of diameter d whose
 // constriction is `narrowing` times the fine's diameter d/R, the fine resting in the

@@ -1,4 +1,4 @@
-// percola-hardcases: the programmatic rows of the hard-case catalogue (issue 10), each a
+// percola-hardcases: the programmatic rows of the hard-case catalogue (README, "Hard cases"), each a
 // scene that must run to completion with the invariants holding, or (row 6) stop through
 // them with the clear message. One JSON line per row on stdout, with the measured numbers,
 // a verdict ("pass": true/false) and the reason.
@@ -24,6 +24,7 @@
 #include "analysis/invariants.hpp"
 #include "hard_scenes.hpp"
 #include "io/json.hpp"
+#include "io/shell.hpp"
 #include "state/checkpoint.hpp"
 
 namespace {
@@ -40,8 +41,6 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
-using test::run_command;
-using test::slurp;
 
 std::string last_line(const std::string& text) {
   std::istringstream in(text);

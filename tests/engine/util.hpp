@@ -1,25 +1,18 @@
 #pragma once
-// Small scenes for the engine tests, and the helpers of the tests that run a stage.
-#include <sys/wait.h>
-
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <random>
+// Small scenes for the engine tests (lib/scene/small_scenes.hpp), and the helpers of the
+// tests that run a stage.
 #include <string>
 
-#include "integrate/system.hpp"
-#include "scene/scene.hpp"
+#include "io/shell.hpp"
+#include "scene/small_scenes.hpp"
 
 namespace percola::test {
 
-inline double sphere_mass(double r, double rho = 2500) { return rho * 4.0 / 3.0 * M_PI * r * r * r; }
-
-// A shell command's exit status (-1 if it did not exit normally).
-inline int run_command(const std::string& command) {
-  const int status = std::system(command.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using percola::run_command;
+using percola::slurp;
+using scenes::elastic_gas;
+using scenes::empty_system;
+using scenes::sphere_mass;
 
 // Runs a stage's command line (its output discarded) and kills it (SIGKILL: no chance to
 // clean up) as soon as the checkpoint file `checkpoint` exists, which a stage writes whole
@@ -30,53 +23,6 @@ inline void kill_at_first_checkpoint(const std::string& command, const std::stri
   run_command("(" + command + ") > /dev/null 2>&1 & p=$!; i=0; while [ ! -e '" + checkpoint +
               "' ] && [ $i -lt " + std::to_string(100 * max_seconds) +
               " ] && kill -0 $p 2>/dev/null; do sleep 0.01; i=$((i+1)); done; kill -KILL $p 2>/dev/null; wait $p");
-}
-
-// A whole text file ("" if it cannot be read).
-inline std::string slurp(const std::string& path) {
-  std::string text;
-  FILE* f = std::fopen(path.c_str(), "r");
-  char buf[4096];
-  while (f && std::fgets(buf, sizeof buf, f)) text += buf;
-  if (f) std::fclose(f);
-  return text;
-}
-
-// An empty periodic box of Lx x Lz with the bottom plane at y = 0 and a fixed, massless
-// top plane at y = height, no gravity, every pair with restitution e and friction mu.
-inline System empty_system(double Lx, double Lz, double height, double e = 0.8, double mu = 0.5) {
-  System s;
-  s.box.Lx = Lx;
-  s.box.Lz = Lz;
-  s.box.y_bottom = 0;
-  s.box.d = 0.005;
-  s.top.y = height;
-  s.top.mass = 0;
-  s.top.drive = WallDrive::Fixed;
-  s.params.gravity = 0;
-  s.params.skin = 0.2 * 0.005;
-  s.material.set_all_restitution(e);
-  s.material.set_all_friction(mu);
-  return s;
-}
-
-// The elastic frictionless gas of the energy test: 500 spheres of d (0.95-1.05) on an 8^3
-// lattice in an 11 d box, random velocities in (-1, 1) m/s per component, seed 7; e = 1,
-// mu = 0. Not initialised (the caller sets the material and the timestep first).
-inline System elastic_gas() {
-  const double d = 0.005;
-  System s = empty_system(11 * d, 11 * d, 11 * d, 1.0, 0.0);
-  std::mt19937_64 rng(7);
-  int placed = 0;
-  for (int i = 0; i < 8 && placed < 500; ++i)
-    for (int j = 0; j < 8 && placed < 500; ++j)
-      for (int k = 0; k < 8 && placed < 500; ++k, ++placed) {
-        const double r = 0.5 * d * (0.95 + 0.1 * uniform01(rng));
-        auto u = [&] { return 2 * uniform01(rng) - 1; };
-        s.particles.add(placed, Kind::Bed, r, sphere_mass(r), (i + 0.5) * 11 * d / 8, (j + 0.5) * 11 * d / 8,
-                        (k + 0.5) * 11 * d / 8, u(), u(), u());
-      }
-  return s;
 }
 
 }  // namespace percola::test
