@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,10 +40,6 @@ double parse_size_ratio(const std::string& text) {
   if (value < 1 || value > 1000) throw Error("--R: " + text + " is not a size ratio d/d_f from 1 to 1000");
   return value;
 }
-
-// JSON has no infinity (e.g. R_t with no open facet): null.
-std::string json_number(double v) { return io::json_number(v, 12); }
-using io::json_string;
 
 // A stream that discards what it is given (--quiet).
 std::ostream& null_stream() {
@@ -202,55 +197,29 @@ int main(int argc, char** argv) {
     file.write("/P_p/value", stats.P_p, "1");
 
     const std::string kind = to_string(options.triangulation);
-    file.set_attr("/summary", "n_facets", static_cast<std::int64_t>(stats.n_facets()));
-    file.set_attr("/summary", "d", bed.d);
-    file.set_attr("/summary", "R_at_P_p_0.5", stats.R_at_P_p_50);
-    file.set_attr("/summary", "R_at_P_p_0.9", stats.R_at_P_p_90);
-    file.set_attr("/summary", "R_at_P_p_0.99", stats.R_at_P_p_99);
-    file.set_attr("/summary", "R_t", stats.R_t);
-    file.set_attr("/summary", "R_t_description",
-                  "R_t: d / the smallest open constriction (an extreme value); the practical "
-                  "free-sifting threshold is R_at_P_p_0.99, the R at which P_p reaches 0.99");
-    file.set_attr("/summary", "constriction", to_string(options.constriction));
-    file.set_attr("/summary", "n_tangent_fallback", static_cast<std::int64_t>(census.n_tangent_fallback));
-    file.set_attr("/summary", "fraction_centre_outside", fraction_centre_outside);
-    file.set_attr("/summary", "R_at_P_p_0.99_tangent", tangent_stats.R_at_P_p_99);
-    file.set_attr("/summary", "R_at_P_p_0.99_in_facet", in_facet_stats.R_at_P_p_99);
-    file.set_attr("/summary", "R_t_tangent", tangent_stats.R_t);
-    file.set_attr("/summary", "R_t_in_facet", in_facet_stats.R_t);
-    file.set_attr("/summary", "triangulation", kind);
-    file.set_attr("/summary", "source", in);
-    file.set_attr("/summary", "band_low", band_low);
-    file.set_attr("/summary", "band_high", band_high);
-    for (std::size_t i = 0; i < ratios.size(); ++i)
-      file.set_attr("/summary", "P_p_" + ratio_keys[i], stats.P_p[i]);
-    // Both definitions from the same facets, whichever one P_p_<R> follows.
-    for (std::size_t i = 0; i < ratios.size(); ++i) {
-      file.set_attr("/summary", "P_p_tangent_" + ratio_keys[i], tangent_stats.P_p[i]);
-      file.set_attr("/summary", "P_p_in_facet_" + ratio_keys[i], in_facet_stats.P_p[i]);
-    }
+    auto per_ratio = [&](const ThroatStatistics& st) {
+      stage::Summary::Numbers v;
+      for (std::size_t i = 0; i < ratios.size(); ++i) v.emplace_back(ratio_keys[i], st.P_p[i]);
+      return v;
+    };
+    // Written once, to /summary and as the JSON line; P_p_<R> follows the chosen
+    // constriction, and both definitions come from the same facets.
+    stage::Summary sum;
+    sum.add("n_facets", std::int64_t(stats.n_facets())).add("d", bed.d, "m");
+    sum.add("R_at_P_p_0.5", stats.R_at_P_p_50).add("R_at_P_p_0.9", stats.R_at_P_p_90);
+    sum.add("R_at_P_p_0.99", stats.R_at_P_p_99).add("R_t", stats.R_t);
+    sum.add("R_t_description",
+            "R_t: d / the smallest open constriction (an extreme value); the practical "
+            "free-sifting threshold is R_at_P_p_0.99, the R at which P_p reaches 0.99");
+    sum.add("triangulation", kind).add("constriction", to_string(options.constriction));
+    sum.add("n_tangent_fallback", std::int64_t(census.n_tangent_fallback));
+    sum.add("fraction_centre_outside", fraction_centre_outside);
+    sum.add("R_at_P_p_0.99_tangent", tangent_stats.R_at_P_p_99).add("R_at_P_p_0.99_in_facet", in_facet_stats.R_at_P_p_99);
+    sum.add("R_t_tangent", tangent_stats.R_t).add("R_t_in_facet", in_facet_stats.R_t);
+    sum.add("source", in).add("band_low", band_low).add("band_high", band_high);
+    sum.add("P_p", per_ratio(stats)).add("P_p_tangent", per_ratio(tangent_stats)).add("P_p_in_facet", per_ratio(in_facet_stats));
+    sum.write(file);
     file.commit();
-
-    std::ostringstream json;
-    json << "{\"n_facets\": " << stats.n_facets() << ", \"d\": " << json_number(bed.d)
-         << ", \"R_at_P_p_0.5\": " << json_number(stats.R_at_P_p_50)
-         << ", \"R_at_P_p_0.9\": " << json_number(stats.R_at_P_p_90)
-         << ", \"R_at_P_p_0.99\": " << json_number(stats.R_at_P_p_99)
-         << ", \"R_t\": " << json_number(stats.R_t) << ", \"triangulation\": " << json_string(kind)
-         << ", \"constriction\": " << json_string(to_string(options.constriction))
-         << ", \"n_tangent_fallback\": " << census.n_tangent_fallback
-         << ", \"fraction_centre_outside\": " << json_number(fraction_centre_outside)
-         << ", \"source\": " << json_string(in) << ", \"band_low\": " << json_number(band_low)
-         << ", \"band_high\": " << json_number(band_high) << ", \"P_p\": {";
-    for (std::size_t i = 0; i < ratios.size(); ++i)
-      json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(stats.P_p[i]);
-    for (const auto& [name, s] : {std::pair<const char*, const ThroatStatistics*>{"tangent", &tangent_stats},
-                                  {"in_facet", &in_facet_stats}}) {
-      json << "}, \"P_p_" << name << "\": {";
-      for (std::size_t i = 0; i < ratios.size(); ++i)
-        json << (i ? ", " : "") << json_string(ratio_keys[i]) << ": " << json_number(s->P_p[i]);
-    }
-    json << "}}";
-    std::cout << json.str() << std::endl;
+    std::cout << sum.json() << std::endl;
   });
 }

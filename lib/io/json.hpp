@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace percola::io {
 
@@ -45,6 +47,12 @@ class JsonLine {
   JsonLine& add(const std::string& key, bool v) { return raw(key, v ? "true" : "false"); }
   JsonLine& add(const std::string& key, const std::string& v) { return raw(key, quote(v)); }
   JsonLine& add(const std::string& key, const char* v) { return add(key, std::string(v)); }
+  // A nested object of numbers, {"a": 1, "b": 2}.
+  JsonLine& add(const std::string& key, const std::vector<std::pair<std::string, double>>& v) {
+    JsonLine inner;
+    for (const auto& [k, x] : v) inner.add(k, x);
+    return raw(key, inner.str());
+  }
   std::string str() const { return "{" + body_ + "}"; }
 
   static std::string quote(const std::string& s) { return json_string(s); }

@@ -97,6 +97,11 @@ Summary& Summary::add(const std::string& key, const std::string& v) {
   return *this;
 }
 
+Summary& Summary::add(const std::string& key, Numbers v, const std::string& unit) {
+  entries_.push_back({key, std::move(v), unit});
+  return *this;
+}
+
 void Summary::write(h5::File& f, const std::string& group) const {
   std::string units;
   for (const auto& e : entries_) {
@@ -104,6 +109,8 @@ void Summary::write(h5::File& f, const std::string& group) const {
         [&](const auto& v) {
           using T = std::decay_t<decltype(v)>;
           if constexpr (std::is_same_v<T, bool>) f.set_attr(group, e.key, std::int64_t(v));
+          else if constexpr (std::is_same_v<T, Numbers>)
+            for (const auto& [name, x] : v) f.set_attr(group, e.key + "_" + name, x);
           else f.set_attr(group, e.key, v);
         },
         e.value);

@@ -37,7 +37,10 @@ CLI::Validator between(double lo, double hi);                                   
 // ---- the summary record ---------------------------------------------------------------------
 class Summary {
  public:
-  using Value = std::variant<double, std::int64_t, bool, std::string>;
+  // A group of named numbers (e.g. P_p per size ratio): attributes KEY_NAME in HDF5, a
+  // nested object {"NAME": value, ...} under KEY in JSON.
+  using Numbers = std::vector<std::pair<std::string, double>>;
+  using Value = std::variant<double, std::int64_t, bool, std::string, Numbers>;
   struct Entry {
     std::string key;
     Value value;
@@ -52,6 +55,7 @@ class Summary {
   Summary& add(const std::string& key, bool v);
   Summary& add(const std::string& key, const std::string& v);
   Summary& add(const std::string& key, const char* v) { return add(key, std::string(v)); }
+  Summary& add(const std::string& key, Numbers v, const std::string& unit = "1");
   // Attributes of `group` (flags as 0/1 integers) and a `units` attribute naming each unit.
   void write(h5::File& f, const std::string& group = "/summary") const;
   // One JSON object on one line; `leading` key/values (e.g. "stage", "out") come first.
