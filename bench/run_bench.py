@@ -458,10 +458,16 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     y_low = bed["y_bottom"] + BAND[0] * h0 - 0.2 * d
     n_top = int((kind == 2).sum())
     fy = -(P_TOP * Lx * Lz if load is None else load) / n_top
+    # The top plane follows the rigid top wall in y: re-placed before every chunk at the wall
+    # particles' centre of mass plus its offset at the start (they move as one body).
+    top_mask = kind == 2
+    offset = bed["top_y"] - float((bed["mass"][top_mask] * pos[top_mask, 1]).sum() / bed["mass"][top_mask].sum())
+    top_plane = (f"fix ptop fines wall/gran model hertz tangential history primitive type 3 yplane ${{ytop}} "
+                 f"shear x {vw!r}\n")
     drag = "" if not planes else (
         f"fix pbot fines wall/gran model hertz tangential history primitive type 2 yplane {bed['y_bottom']!r}\n"
-        f"fix ptop fines wall/gran model hertz tangential history primitive type 3 yplane {bed['top_y']!r} "
-        f"shear x {vw!r}\n")
+        f"variable ytop equal xcm(top,y)+{offset!r}\n" + top_plane)
+    replace_plane = "" if not planes else "unfix ptop\n" + top_plane
     drag += "" if not kappa else (
         f"variable fdrag atom {kappa!r}*{gamma_dot!r}*mass*({gamma_dot!r}*(y-{bed['y_bottom']!r})-vx)\n"
         "fix ctl bed addforce v_fdrag 0.0 0.0\n")
@@ -503,7 +509,7 @@ dump fd dumped custom {sample_every} perc.dump id type y vy
 dump_modify fd sort id
 variable i loop {max_chunks}
 label chunks
-run {chunk}
+{replace_plane}run {chunk}
 if "${{done}} >= {passes}" then "jump SELF finished"
 next i
 jump SELF chunks
@@ -541,7 +547,7 @@ print "percolation: ${{done}} fines below the band after $(step) steps"
         run["cpu_seconds"] = sum(map(float, open(rss_file).read().split()[2:4]))
     run.update({"dt_s": dt, "sample_every_steps": sample_every, "fines": n_fines, "wall_speed_m_s": vw,
                 "fine_radius_m": rf, "chunk_steps": chunk})
-    run.update(liggghts_passes(os.path.join(lig, "perc.dump"), bed, dt, passes, d))
+    run.update(liggghts_passes(os.path.join(lig, "perc.dump"), bed, dt, passes, d, rigid_top=planes))
     return run
 
 
@@ -572,7 +578,7 @@ def _jackknife(parts, batches, est):
     return value, float(math.sqrt((B - 1) / B * np.sum((loo - loo.mean()) ** 2)))
 
 
-def liggghts_passes(dump_path, bed, dt, passes, d):
+def liggghts_passes(dump_path, bed, dt, passes, d, rigid_top=False):
     """percola's pass bookkeeping (lib/percolation/measurement.cpp) applied to the dumped fines:
     heights above the bottom plane, band [0.2 h, 0.8 h] with h(t) from the top lattice (its top
     = the top plane), each segment between frames clipped to the band linearly in time, a pass
@@ -582,10 +588,13 @@ def liggghts_passes(dump_path, bed, dt, passes, d):
     A fine above the top plane has escaped (percola's rule; LIGGGHTS's lattice has holes of
     0.41 d and no plane behind it, so a fine inserted among the top lattice spheres can rise
     through); when it comes back below the plane it starts a new pass there, as percola
-    re-inserts an escaped fine below the top wall."""
+    re-inserts an escaped fine below the top wall. With `rigid_top` the top plane is percola's:
+    its start height moved with the wall particles' mean height (a random monolayer's highest
+    sphere top is not the plane)."""
     frames = read_dump(dump_path)
     yb = bed["y_bottom"]
     r_top = float(bed["radius"][bed["kind"] == 2].max())
+    y3_start = None
     current, records = {}, []
     completed = escaped = 0
     t_end = None
@@ -601,7 +610,12 @@ def liggghts_passes(dump_path, bed, dt, passes, d):
     for step, _, a in frames:
         t = step * dt
         typ, ids, y, vy = a["type"], a["id"], a["y"], a["vy"]
-        top = (y[typ == 3]).max() + r_top
+        if rigid_top:
+            if y3_start is None:
+                y3_start = float(y[typ == 3].mean())
+            top = bed["top_y"] + float(y[typ == 3].mean()) - y3_start
+        else:
+            top = (y[typ == 3]).max() + r_top
         h = top - yb
         lo, hi = yb + BAND[0] * h, yb + BAND[1] * h
         fm = typ == 4
@@ -770,9 +784,19 @@ def section5(bin_dir, work, reuse):
     bed = read_bed(bed_path)
     runs = {}
     for coupling in ("tracer", "two-way"):
+        # Reused with --reuse-liggghts when the bed and percola-shear are those of the saved run.
+        saved = os.path.join(w5, f"shear_{coupling}.run.json")
+        key = sha(bed_path) + sha(os.path.join(bin_dir, "percola-shear")) + f"{R5} {FINES5} {PASSES5} {MAX_TIME5} {KAPPA5}"
+        if reuse and os.path.exists(saved) and json.load(open(saved)).get("cache_key") == key:
+            log(f"section 5: percola-shear {coupling}: reusing the saved run")
+            runs[f"percola_{coupling}"] = json.load(open(saved))
+            continue
         log(f"section 5: percola-shear {coupling}, R = {R5}, {FINES5} active fines, {PASSES5} passes, drag, 1 thread")
         runs[f"percola_{coupling}"] = shear_run(bin_dir, bed_path, w5, f"shear_{coupling}", R5, coupling, gamma_dot,
                                                 bed["P0"], PASSES5, FINES5, MAX_TIME5, bed["dt_fraction"], kappa=KAPPA5)
+        runs[f"percola_{coupling}"]["cache_key"] = key
+        with open(saved, "w") as f:
+            json.dump(runs[f"percola_{coupling}"], f)
     dt_fine = runs["percola_two-way"]["dt_fine"]
     runs["LIGGGHTS"] = liggghts_percolation(bed, w5, R5, gamma_dot, FINES5, PASSES5, MAX_TIME5, dt_fine, reuse,
                                             kappa=KAPPA5, load=bed["applied_force"], planes=True)
@@ -1297,7 +1321,9 @@ def markdown_control(res):
              f"sheared at that P0 (LIGGGHTS: `fix aveforce` with the same extra load) with fines of R = {p['R']} "
              f"as in section 3: {p['fines']} fines, {p['passes']} passes, one core each, the same pass bookkeeping; "
              f"LIGGGHTS's fines also meet percola's two planes behind the walls (`fix wall/gran` primitive planes for "
-             f"the fines only; the top one fixed at the top plane's initial height, moving in x at the wall's speed), "
+             f"the fines only; the top one moving in x at the wall's speed and re-placed before every chunk of "
+             f"{p['runs']['LIGGGHTS']['chunk_steps']} steps at the top wall's height, its particles' centre of mass plus "
+             f"the start offset; the band and the escapes use that plane), "
              f"without which they left through the holes of the top monolayer, which the wall hits at "
              f"gamma_dot h = {p['runs']['LIGGGHTS']['wall_speed_m_s']:.2f} m/s. percola "
              f"built from commit {p.get('percola_commit', 'unknown')}. "
