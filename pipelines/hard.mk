@@ -1,4 +1,4 @@
-# hard: the catalogue of hard cases (issue 10), report in results/hard/report.md.
+# hard: the catalogue of hard cases (README, "Hard cases"), report in results/hard/report.md.
 # Not a percolation study: each row is a scene where DEM codes break (tiny fines, high
 # pressure, fast shear, extreme material values, boundaries, long runs), which must run to
 # completion with the invariants holding, or (row 6) stop through them with a clear message.

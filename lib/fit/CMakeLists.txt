@@ -1,4 +1,4 @@
-# percola_fit: the SPEC section 8 models and their weighted least-squares fits (Ceres),
+# percola_fit: the models of docs/model.md, "Fitted models", and their weighted least-squares fits (Ceres),
 # the readers of shear and throats outputs, and the fit stage's reports. Ceres is
 # PRIVATE: its headers stay inside fits.cpp.
 find_package(Ceres REQUIRED)
