@@ -126,32 +126,19 @@ int main(int argc, char** argv) {
     }, watch);
     if (!quiet) std::fprintf(stderr, "percola-equilibrate: %s\n", r.message.c_str());
 
-    // Averages over the verification period.
-    const double nv = st.verify_samples > 0 ? double(st.verify_samples) : 1.0;
-    GapProfiles prof;
-    prof.y.resize(kProfileBins), prof.phi.assign(kProfileBins, 0), prof.vx.assign(kProfileBins, 0), prof.count.assign(kProfileBins, 1);
+    const EquilibrateAverages av = verification_averages(s, o, st, r.P0);
     const double h = s.gap();
-    for (int b = 0; b < kProfileBins; ++b) {
-      prof.y[b] = (b + 0.5) * h / kProfileBins;
-      if (b < int(st.sum_profile_phi.size())) prof.phi[b] = st.sum_profile_phi[b] / nv, prof.vx[b] = st.sum_profile_vx[b] / nv;
-    }
-    const double linearity = profile_linearity_error(prof, o.gamma_dot, h, o.band_low, o.band_high);
-    const double v_rms_bed = st.sum_v_rms_bed / nv;
-    const double force_ratio = st.sum_contact_rms > 0 ? st.sum_stabilising_rms / st.sum_contact_rms : 0;
-    const double rho = s.material.kind[int(Kind::Bed)].density;
-    const double inertial = o.gamma_dot * s.box.d / std::sqrt(r.P0 / rho);
-    const double youngs = s.material.kind[int(Kind::Bed)].youngs_modulus;
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     stage::Summary sum;
     sum.add("gamma_dot", o.gamma_dot, "1/s").add("gamma_dot_star", gd_star).add("P0", r.P0, "Pa").add("phi", r.phi)
         .add("phi_stderr", r.phi_stderr).add("phi_controlled", r.controlled).add("converged", r.converged)
-        .add("h", h, "m").add("inertial_number", inertial).add("P0_over_Y", r.P0 / youngs)
+        .add("h", h, "m").add("inertial_number", av.inertial_number).add("P0_over_Y", av.P0_over_Y)
         .add("max_overlap_ratio", s.stats.max_overlap_ratio).add("overlap_bound", guard.overlap_bound())
-        .add("profile_linearity_error", linearity).add("band_low", o.band_low).add("band_high", o.band_high).add("control", std::string(profile_control_name(o.control)))
+        .add("profile_linearity_error", av.linearity_error).add("band_low", o.band_low).add("band_high", o.band_high).add("control", std::string(profile_control_name(o.control)))
         .add("control_gain", o.control == ProfileControl::Layer ? o.control_gain : 0.0).add("kappa", s.params.kappa)
-        .add("control_proportional_gain", s.control_proportional_gain(), "1/s").add("control_force_ratio", force_ratio)
-        .add("v_rms_bed", v_rms_bed, "m/s").add("v_rms_bed_star", v_rms_bed / std::sqrt(s.params.gravity * s.box.d))
+        .add("control_proportional_gain", s.control_proportional_gain(), "1/s").add("control_force_ratio", av.control_force_ratio)
+        .add("v_rms_bed", av.v_rms_bed, "m/s").add("v_rms_bed_star", av.v_rms_bed / std::sqrt(s.params.gravity * s.box.d))
         .add("strain", st.strain).add("dt", s.params.dt, "s").add("dt_fraction", s.params.dt_fraction)
         .add("wall_seconds", wall, "s").add("message", r.message);
 
@@ -163,12 +150,10 @@ int main(int argc, char** argv) {
       f.write("/history/P0", st.p0, "Pa");
       f.write("/verification/window_phi", st.verify_window_phi, "1 (mean band phi of each window at fixed P0)");
       f.set_attr("/verification", "window_strain", o.window_strain);
-      f.write("/profiles/y", prof.y, "m (above the bottom plane)");
-      f.write("/profiles/phi", prof.phi, "1");
-      f.write("/profiles/vx", prof.vx, "m/s");
-      std::vector<double> affine(kProfileBins);
-      for (int b = 0; b < kProfileBins; ++b) affine[b] = o.gamma_dot * prof.y[b];
-      f.write("/profiles/vx_affine", affine, "m/s (gamma_dot y)");
+      f.write("/profiles/y", av.profile.y, "m (above the bottom plane)");
+      f.write("/profiles/phi", av.profile.phi, "1");
+      f.write("/profiles/vx", av.profile.vx, "m/s");
+      f.write("/profiles/vx_affine", av.vx_affine, "m/s (gamma_dot y)");
     }, {{"stage", "equilibrate"}});
   });
 }

@@ -299,4 +299,26 @@ EquilibrateState read_equilibrate_state(const h5::File& f) {
   return st;
 }
 
+EquilibrateAverages verification_averages(const System& s, const EquilibrateOptions& o, const EquilibrateState& st,
+                                          double P0) {
+  EquilibrateAverages a;
+  const double nv = st.verify_samples > 0 ? double(st.verify_samples) : 1.0;
+  GapProfiles& prof = a.profile;
+  prof.y.resize(kProfileBins), prof.phi.assign(kProfileBins, 0), prof.vx.assign(kProfileBins, 0), prof.count.assign(kProfileBins, 1);
+  const double h = s.gap();
+  for (int b = 0; b < kProfileBins; ++b) {
+    prof.y[b] = (b + 0.5) * h / kProfileBins;
+    if (b < int(st.sum_profile_phi.size())) prof.phi[b] = st.sum_profile_phi[b] / nv, prof.vx[b] = st.sum_profile_vx[b] / nv;
+  }
+  a.vx_affine.resize(kProfileBins);
+  for (int b = 0; b < kProfileBins; ++b) a.vx_affine[b] = o.gamma_dot * prof.y[b];
+  a.linearity_error = profile_linearity_error(prof, o.gamma_dot, h, o.band_low, o.band_high);
+  a.v_rms_bed = st.sum_v_rms_bed / nv;
+  a.control_force_ratio = st.sum_contact_rms > 0 ? st.sum_stabilising_rms / st.sum_contact_rms : 0;
+  const double rho = s.material.kind[int(Kind::Bed)].density;
+  a.inertial_number = o.gamma_dot * s.box.d / std::sqrt(P0 / rho);
+  a.P0_over_Y = P0 / s.material.kind[int(Kind::Bed)].youngs_modulus;
+  return a;
+}
+
 }  // namespace percola

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "analysis/measure.hpp"
 #include "integrate/system.hpp"
 
 namespace percola {
@@ -104,5 +105,17 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
 
 // Throws a one-line Error naming the first option out of its range.
 void validate(const EquilibrateOptions& o);
+
+// The verified state's averages over the verification period (docs/model.md,
+// "Equilibration"): the mean profiles of phi and v_x in kProfileBins bins of the gap, the
+// profile's linearity error over the band, the bed's v_rms, the control's force ratio (RMS
+// control force / RMS contact force), and the inertial number and P0 / Y at the final P0.
+struct EquilibrateAverages {
+  GapProfiles profile;
+  std::vector<double> vx_affine;  // gamma_dot y at the bins' heights (m/s)
+  double linearity_error = 0, v_rms_bed = 0, control_force_ratio = 0, inertial_number = 0, P0_over_Y = 0;
+};
+EquilibrateAverages verification_averages(const System& s, const EquilibrateOptions& o, const EquilibrateState& st,
+                                          double P0);
 
 }  // namespace percola
