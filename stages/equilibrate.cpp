@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   app.add_option("--phi-max", o.phi_max, "upper end of the target band volume fraction")->capture_default_str()->check(positive(0.74));
   app.add_option("--control", control, "velocity-profile control: layer (the same acceleration for the bed particles of each "
                  "layer about d thick, proportional-integral on its mean velocity) or drag (on each particle, "
-                 "F_x = kappa gamma_dot m (gamma_dot y - v_x))")->capture_default_str()->check(CLI::IsMember({"layer", "drag"}));
+                 "F_x = kappa gamma_dot m (gamma_dot y - v_x))")->capture_default_str()->check(CLI::IsMember(kProfileControlNames.names()));
   app.add_option("--control-gain", o.control_gain, "layer control: multiplier of its scheduled gain")->capture_default_str()->check(positive(1e3));
   app.add_option("--kappa", o.kappa, "drag control: its gain (dimensionless)")->capture_default_str()->check(non_negative(1e6));
   app.add_option("--P0", o.P0_initial, "initial overburden pressure (Pa); 0: rho (gamma_dot d / 0.075)^2, at least the floor")->capture_default_str()->check(non_negative(1e10));
@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   app.add_option("--band-low", o.band_low, "lower edge of the measurement band, fraction of h")->capture_default_str()->check(between(0, 1));
   app.add_option("--band-high", o.band_high, "upper edge of the measurement band, fraction of h")->capture_default_str()->check(between(0, 1));
   app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time; 0: keep the input's")->capture_default_str()->check(non_negative(1));
-  app.add_option("--integrator", integrator, "improved|classic (default: the input's)")->check(CLI::IsMember({"improved", "classic"}));
+  app.add_option("--integrator", integrator, "improved|classic (default: the input's)")->check(CLI::IsMember(kIntegratorNames.names()));
   app.add_option("--checkpoint-every", checkpoint_every, "write OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str()->check(non_negative(1e6));
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists; a checkpoint made with other physics options or input is refused");
   app.add_option("--overlap-bound", overlap_bound, "stop if an overlap exceeds this fraction of the smaller radius; 0: "

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   app.add_option("--top-wall-mass", c.top_wall_mass, "mass of the rigid top wall (kg); 0: the mass of its particles")->capture_default_str()->check(non_negative(1e9));
   app.add_option("--seed", c.seed, "random seed, a whole number >= 0 (the same seed gives the same bed, bit for bit)")->capture_default_str()->check(non_negative());
   app.add_option("--dt-fraction", c.dt_fraction, "timestep as a fraction of the Rayleigh time of the smallest particle, in (0, 1]")->capture_default_str()->check(positive(1));
-  app.add_option("--integrator", integrator, "improved|classic")->check(CLI::IsMember({"improved", "classic"}))->capture_default_str();
+  app.add_option("--integrator", integrator, "improved|classic")->check(CLI::IsMember(kIntegratorNames.names()))->capture_default_str();
   app.add_option("--skin", c.skin, "Verlet skin, in d")->capture_default_str()->check(positive(10));
   app.add_option("--settle-ke", so.kinetic_threshold, "settled below this kinetic energy per bed particle, in m g d")->capture_default_str()->check(positive(1e3));
   app.add_option("--max-time", so.max_time, "give up after this much simulated time (s)")->capture_default_str()->check(positive(1e6));

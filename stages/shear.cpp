@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "output file (.h5)")->required();
   app.add_option("--R", o.size_ratio, "size ratio d/d_f, from 1.5 to 50")->capture_default_str()->check(between(1.5, 50));
   app.add_option("--coupling", coupling, "two-way (fines push back on the bed) or tracer (sub-cycled, no reaction)")
-      ->check(CLI::IsMember({"two-way", "tracer"}))->capture_default_str();
+      ->check(CLI::IsMember(percolation::kCouplingNames.names()))->capture_default_str();
   app.add_option("--passes", o.passes, "stop after this many fines reached the bottom of the band (0: by time only)")->capture_default_str()->check(between(0, 1e8));
   app.add_option("--max-time", o.max_time, "stop after this much simulated time (s)")->capture_default_str()->check(positive(1e6));
   app.add_option("--active-fines", o.active_fines, "fines in the bed at once (they never interact), 1 to 100000")->capture_default_str()->check(between(1, 100000));
@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   app.add_option("--band-low", o.band_low, "bottom of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
   app.add_option("--band-high", o.band_high, "top of the measurement band, fraction of h above the bottom plane")->capture_default_str()->check(between(0, 1));
   app.add_option("--dt-fraction", dt_fraction, "timestep as a fraction of the Rayleigh time of the smallest particle integrated at that step, in (0, 1]; default the input's")->check(positive(1));
-  app.add_option("--integrator", integrator, "improved|classic; default the input's")->check(CLI::IsMember({"improved", "classic"}));
+  app.add_option("--integrator", integrator, "improved|classic; default the input's")->check(CLI::IsMember(kIntegratorNames.names()));
   app.add_option("--fine-density", fine_density, "fine density (kg/m^3); default the bed's")->check(positive(1e6));
   app.add_option("--restitution-bed-fine", restitution, "bed-fine restitution, in (0, 1]; default the input's")->check(positive(1));
   app.add_option("--friction-bed-fine", friction, "bed-fine friction coefficient; default the input's")->check(non_negative(100));
@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
   app.add_option("--trap-cutoff", o.trap_cutoff, "start of the trapping-time tail, in trap windows (>= 1): the reported "
                  "trapping time is the mean excess duration of the events beyond it")->capture_default_str()->check(between(1, 1e4));
   app.add_option("--trap-frame", trap_frame, "cage: the displacement is the fine's less that of the 4 bed particles nearest to it "
-                 "(a trapped fine moves with its cage); box: the fine's own")->capture_default_str()->check(CLI::IsMember({"cage", "box"}));
+                 "(a trapped fine moves with its cage); box: the fine's own")->capture_default_str()->check(CLI::IsMember(percolation::kTrapFrameNames.names()));
   app.add_option("--drift-lag", o.drift_lag, "largest lag of the bulk-drift estimator v_d, in fine collision times sqrt(d_f/g); "
                  "a completed pass's fine is followed this long before re-insertion")->capture_default_str()->check(positive(1e4));
   app.add_option("--fine-skin", o.fine_skin, "tracer: fine-bed neighbour skin, in d (raised to cover the bed's fastest motion)")->capture_default_str()->check(positive(10));

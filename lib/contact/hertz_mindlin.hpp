@@ -16,11 +16,16 @@
 #include <type_traits>
 
 #include "core/material.hpp"
+#include "core/names.hpp"
 #include "core/simd.hpp"
 
 namespace percola {
 
 enum class Integrator { Improved, Classic };
+inline constexpr NameTable<Integrator, 2> kIntegratorNames{
+    "integrator", {{{Integrator::Improved, "improved"}, {Integrator::Classic, "classic"}}}};
+inline std::string integrator_name(Integrator i) { return kIntegratorNames.name(i); }
+inline Integrator parse_integrator(const std::string& name) { return kIntegratorNames.parse(name); }
 
 template <class Real>
 struct Vec3 {

@@ -7,14 +7,6 @@
 
 namespace percola {
 
-const char* profile_control_name(ProfileControl c) { return c == ProfileControl::Layer ? "layer" : "drag"; }
-
-ProfileControl parse_profile_control(const std::string& name) {
-  if (name == "layer") return ProfileControl::Layer;
-  if (name == "drag") return ProfileControl::Drag;
-  throw Error("unknown profile control '" + name + "' (use layer or drag)");
-}
-
 namespace {
 // The layer law's gain schedule (docs/model.md, "Profile control"): at low shear the
 // proportional part alone holds a frictional load mu g per unit mass to a velocity error of

@@ -10,6 +10,7 @@
 
 #include "contact/hertz_mindlin.hpp"
 #include "core/material.hpp"
+#include "core/names.hpp"
 #include "core/particles.hpp"
 #include "neighbour/neighbour_search.hpp"
 #include "neighbour/pair_table.hpp"
@@ -46,8 +47,10 @@ struct TopWall {
 // each particle, or the same acceleration for every bed particle of a layer about d thick,
 // from a proportional-integral law on the layer's mean streamwise velocity.
 enum class ProfileControl : std::int32_t { Drag = 0, Layer = 1 };
-const char* profile_control_name(ProfileControl c);
-ProfileControl parse_profile_control(const std::string& name);
+inline constexpr NameTable<ProfileControl, 2> kProfileControlNames{
+    "profile control", {{{ProfileControl::Layer, "layer"}, {ProfileControl::Drag, "drag"}}}};
+inline const char* profile_control_name(ProfileControl c) { return kProfileControlNames.name(c); }
+inline ProfileControl parse_profile_control(const std::string& name) { return kProfileControlNames.parse(name); }
 
 struct Parameters {
   double gravity = 9.81;          // m/s^2, acting in -y

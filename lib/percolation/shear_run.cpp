@@ -17,22 +17,6 @@
 
 namespace percola::percolation {
 
-const char* coupling_name(Coupling c) { return c == Coupling::TwoWay ? "two-way" : "tracer"; }
-
-Coupling parse_coupling(const std::string& name) {
-  if (name == "two-way") return Coupling::TwoWay;
-  if (name == "tracer") return Coupling::Tracer;
-  throw Error("unknown coupling '" + name + "' (use two-way or tracer)");
-}
-
-std::string trap_frame_name(TrapFrame f) { return f == TrapFrame::Cage ? "cage" : "box"; }
-
-TrapFrame parse_trap_frame(const std::string& s) {
-  if (s == "cage") return TrapFrame::Cage;
-  if (s == "box") return TrapFrame::Box;
-  throw Error("unknown trap frame '" + s + "' (use cage or box)");
-}
-
 void validate(const ShearOptions& o) {
   auto finite = [](double v) { return std::isfinite(v); };
   if (!finite(o.size_ratio) || o.size_ratio < 1.5 || o.size_ratio > 50)
@@ -114,12 +98,6 @@ std::vector<std::pair<std::string, std::string>> defining_options(const ShearOpt
           {"interpolation", interpolation_name(o.interpolation)}};
 }
 
-BedInterpolation parse_interpolation(const std::string& s) {
-  if (s == "hermite") return BedInterpolation::Hermite;
-  if (s == "linear") return BedInterpolation::Linear;
-  if (s == "hold") return BedInterpolation::Hold;
-  throw Error("unknown bed interpolation '" + s + "'");
-}
 
 }  // namespace
 

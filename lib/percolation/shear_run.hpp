@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "core/names.hpp"
 #include "integrate/system.hpp"
 #include "io/hdf5_file.hpp"
 #include "percolation/measurement.hpp"
@@ -26,16 +27,18 @@
 namespace percola::percolation {
 
 enum class Coupling { TwoWay, Tracer };
-const char* coupling_name(Coupling c);
-Coupling parse_coupling(const std::string& name);
+inline constexpr NameTable<Coupling, 2> kCouplingNames{"coupling", {{{Coupling::TwoWay, "two-way"}, {Coupling::Tracer, "tracer"}}}};
+inline const char* coupling_name(Coupling c) { return kCouplingNames.name(c); }
+inline Coupling parse_coupling(const std::string& name) { return kCouplingNames.parse(name); }
 
 // The trap detector's frame (docs/model.md, "Measurements"): the fine's vertical
 // displacement over the window relative to its cage, the kCageSize bed particles nearest
 // to its surface (chosen anew at every check, their mean vertical displacement between
 // checks accumulated), or relative to the box.
 enum class TrapFrame { Cage, Box };
-std::string trap_frame_name(TrapFrame f);
-TrapFrame parse_trap_frame(const std::string& s);
+inline constexpr NameTable<TrapFrame, 2> kTrapFrameNames{"trap frame", {{{TrapFrame::Cage, "cage"}, {TrapFrame::Box, "box"}}}};
+inline std::string trap_frame_name(TrapFrame f) { return kTrapFrameNames.name(f); }
+inline TrapFrame parse_trap_frame(const std::string& s) { return kTrapFrameNames.parse(s); }
 
 // The cage's size, and the kCageSize bed particles (Kind::Bed) nearest to a point by
 // surface gap, periodic in x and z (System indices, nearest first; -1 past the last where

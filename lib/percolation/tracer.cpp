@@ -13,15 +13,6 @@
 
 namespace percola::percolation {
 
-const char* interpolation_name(BedInterpolation i) {
-  switch (i) {
-    case BedInterpolation::Hermite: return "hermite";
-    case BedInterpolation::Linear: return "linear";
-    case BedInterpolation::Hold: return "hold";
-  }
-  return "?";
-}
-
 void BedStepStart::capture(const System& s) {
   const auto& p = s.particles;
   const std::size_t n = p.size();
@@ -710,10 +701,7 @@ void TracerFines::read(const h5::File& f, const std::string& g, const System& s)
   substeps_ = f.attr_int(g, "substeps");
   fine_dt_ = f.attr_double(g, "fine_dt");
   skin_ = f.attr_double(g, "skin");
-  const std::string mode = f.attr_string(g, "interpolation");
-  interpolation_ = mode == "linear" ? BedInterpolation::Linear
-                   : mode == "hold" ? BedInterpolation::Hold
-                                    : BedInterpolation::Hermite;
+  interpolation_ = parse_interpolation(f.attr_string(g, "interpolation"));
   rebuild_pending_ = f.attr_int(g, "rebuild_pending") != 0;
   bound_cache_ = {};
   stats_.list_builds = std::uint64_t(f.attr_int(g, "list_builds"));

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "core/names.hpp"
 #include "contact/hertz_mindlin.hpp"
 #include "integrate/system.hpp"
 #include "io/hdf5_file.hpp"
@@ -33,6 +34,11 @@ enum class BedInterpolation {
   Linear,   // positions linear in time, velocities the step's mean (piecewise constant)
   Hold,     // the step's end state throughout (positions and velocities piecewise constant)
 };
+inline constexpr NameTable<BedInterpolation, 3> kInterpolationNames{
+    "bed interpolation",
+    {{{BedInterpolation::Hermite, "hermite"}, {BedInterpolation::Linear, "linear"}, {BedInterpolation::Hold, "hold"}}}};
+inline const char* interpolation_name(BedInterpolation i) { return kInterpolationNames.name(i); }
+inline BedInterpolation parse_interpolation(const std::string& s) { return kInterpolationNames.parse(s); }
 
 // The state of every System particle and of the top wall at the start of a bed step.
 struct BedStepStart {
@@ -140,7 +146,5 @@ class TracerFines {
   };
   mutable BoundCache bound_cache_;
 };
-
-const char* interpolation_name(BedInterpolation i);
 
 }  // namespace percola::percolation

@@ -8,13 +8,6 @@
 
 namespace percola {
 
-std::string integrator_name(Integrator i) { return i == Integrator::Improved ? "improved" : "classic"; }
-
-Integrator parse_integrator(const std::string& name) {
-  if (name == "improved") return Integrator::Improved;
-  if (name == "classic") return Integrator::Classic;
-  throw Error("unknown integrator '" + name + "' (use improved or classic)");
-}
 
 namespace {
 std::vector<double> interleave(const std::vector<double>& a, const std::vector<double>& b,

@@ -27,7 +27,5 @@ void write_checkpoint(const std::string& path, const System& s, const std::strin
                       const std::string& config_text);
 System read_checkpoint(const std::string& path, const std::vector<std::string>& allowed_stages = {});
 
-std::string integrator_name(Integrator i);
-Integrator parse_integrator(const std::string& name);
 
 }  // namespace percola
