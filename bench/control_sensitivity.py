@@ -9,7 +9,10 @@ gd* = 0.03 every bed stays at the top wall's weight alone; at gd* = 1 the search
 7.4-14.5 kPa, and P0 moves vrms* by itself), with two kinds of fines:
 
 - R = 8, tracer coupling, 64 active fines, 300 passes;
-- R = 3, two-way coupling, 64 active fines, 150 passes at gd* = 0.03 and 200 at gd* = 1.
+- R = 3, two-way coupling, 64 active fines, 150 passes at gd* = 0.03; at gd* = 1, where the fines
+  diffuse far more than they drift (vrms*/vp* about 40) and a run of 40 s collects about 50
+  passes, independent runs of 40 s with seeds 5, 6, 7, ... combined (inverse-variance
+  weighted means; their standard errors combine as 1/sqrt(sum 1/SE^2)).
 
 Reported per run: vd*, vp* (band transit), vrms* of the fines and of the bed, the trapping
 time (R = 3), the control's force ratio and the CPU time; across the three gains the largest
@@ -36,8 +39,8 @@ SCENE = ["--lx", "12", "--lz", "8", "--height", "16", "--seed", "1"]
 GDSTARS = ("0.03", "1")
 CONTROLS = ("g0.5", "g1", "g2", "k15", "k150")
 GAINS = ("g0.5", "g1", "g2")
-# (tag, R, coupling, passes at gd* 0.03, passes at gd* 1)
-HALVES = (("r8", 8, "tracer", 300, 300), ("r3", 3, "two-way", 150, 200))
+# (tag, R, coupling, passes at gd* 0.03, passes at gd* 1, seeds at gd* 1)
+HALVES = (("r8", 8, "tracer", 300, 300, (5,)), ("r3", 3, "two-way", 150, 200, (5, 6, 7, 8)))
 QUANTITIES = (("v_d_star", "vd*"), ("v_p_star", "vp*"), ("v_rms_star", "vrms* fines"), ("trap_time_star", "t_trap*"))
 
 
@@ -94,17 +97,48 @@ def run_all(a):
     shear_jobs = []
     for gd in GDSTARS:
         p0 = last_json(os.path.join(w, f"eq-g1-gd{gd}.h5.json"))["P0"]
-        for tag, R, coupling, n03, n1 in HALVES:
-            for c in CONTROLS:
-                out = os.path.join(w, f"{tag}-{c}-gd{gd}.h5")
-                if os.path.exists(out + ".json"):
-                    continue
-                shear_jobs.append(([os.path.join(b, "percola-shear"), "--quiet", "--in", os.path.join(w, f"eq-{c}-gd{gd}.h5"),
-                                    "--out", out, "--R", str(R), "--coupling", coupling, "--active-fines", "64",
-                                    "--passes", str(n03 if gd == "0.03" else n1), "--max-time", "40", "--seed", "5",
-                                    "--P0", repr(p0)], out + ".json"))
+        for tag, R, coupling, n03, n1, seeds in HALVES:
+            seeds = seeds if gd == "1" else (5,)
+            for seed in seeds[:a.seeds or None]:
+                for c in CONTROLS:
+                    out = run_path(w, tag, c, gd, seed)
+                    if os.path.exists(out + ".json"):
+                        continue
+                    shear_jobs.append(([os.path.join(b, "percola-shear"), "--quiet", "--in", os.path.join(w, f"eq-{c}-gd{gd}.h5"),
+                                        "--out", out, "--R", str(R), "--coupling", coupling, "--active-fines", "64",
+                                        "--passes", str(n03 if gd == "0.03" else n1), "--max-time", "40", "--seed", str(seed),
+                                        "--P0", repr(p0)], out + ".json"))
     with ThreadPoolExecutor(a.jobs) as ex:
         list(ex.map(lambda job: run(*job), shear_jobs))
+
+
+def run_path(w, tag, c, gd, seed):
+    return os.path.join(w, f"{tag}-{c}-gd{gd}.h5" if seed == 5 else f"{tag}-{c}-gd{gd}-s{seed}.h5")
+
+
+def combined_run(w, tag, c, gd, seeds):
+    """The runs of one cell (one per seed) as one summary: inverse-variance weighted means of
+    the measured quantities, passes and CPU summed, the other entries from the first run."""
+    runs = [j for j in (last_json(run_path(w, tag, c, gd, s) + ".json") for s in seeds) if j]
+    if len(runs) <= 1:
+        return runs[0] if runs else None
+    out = dict(runs[0])
+    for q, se in (("v_d_star", "v_d_star_stderr"), ("v_p_star", "v_p_star_stderr"), ("v_rms_star", "v_rms_star_stderr"),
+                  ("trap_time_star", "trap_time_stderr")):
+        pairs = [(j[q], j[se] / (math.sqrt(D / j["R"] / G) if q == "trap_time_star" else 1.0)) for j in runs
+                 if j.get(q) is not None and j.get(se) and (q != "trap_time_star" or j.get("trapping") == "tail beyond the cutoff")]
+        if not pairs:
+            continue
+        wts = [1 / s_ ** 2 for _, s_ in pairs]
+        out[q] = sum(v * w_ for (v, _), w_ in zip(pairs, wts)) / sum(wts)
+        err = 1 / math.sqrt(sum(wts))
+        out[se] = err * (math.sqrt(D / runs[0]["R"] / G) if q == "trap_time_star" else 1.0)
+    for q in ("phi", "v_rms_bed_star", "control_force_ratio"):
+        out[q] = sum(j[q] for j in runs) / len(runs)
+    out["n_passes"] = sum(j["n_passes"] for j in runs)
+    out["cpu_seconds"] = sum(j.get("cpu_seconds", j.get("wall_seconds", 0)) for j in runs)
+    out["seeds"] = len(runs)
+    return out
 
 
 def fmt(j, q):
@@ -136,14 +170,15 @@ def render(a):
          "jackknife over passes (vd*, vp*, vrms*) and the tail estimate's error (t_trap*, in units of the fine's "
          "sqrt(d_f/g)). CPU: user + system seconds of the shear run on one core.\n"]
     total = 0.0
-    for tag, R, coupling, _, _ in HALVES:
+    for tag, R, coupling, _, _, seeds in HALVES:
         L.append(f"## R = {R}, {coupling}\n")
         L.append("| gd* | control | eq P0 (Pa) | sheared at P0 (Pa) | phi | vd* | vp* | vrms* fines | vrms* bed | t_trap* | passes | control force ratio | CPU s |")
         L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         runs = {}
         for gd in GDSTARS:
             for c in CONTROLS:
-                j, e = last_json(os.path.join(w, f"{tag}-{c}-gd{gd}.h5.json")), last_json(os.path.join(w, f"eq-{c}-gd{gd}.h5.json"))
+                j = combined_run(w, tag, c, gd, seeds if gd == "1" else (5,))
+                e = last_json(os.path.join(w, f"eq-{c}-gd{gd}.h5.json"))
                 if not j or not e:
                     L.append(f"| {gd} | {control_name(c)} | - | - | - | not run | | | | | | | |")
                     continue
@@ -152,7 +187,8 @@ def render(a):
                 total += cpu if math.isfinite(cpu) else 0
                 L.append(f"| {gd} | {control_name(c)} | {e['P0']:.4g} | {j['P0']:.4g} | {j['phi']:.4f} | {fmt(j, 'v_d_star')} | "
                          f"{fmt(j, 'v_p_star')} | {fmt(j, 'v_rms_star')} | {j['v_rms_bed_star']:.4f} | "
-                         f"{fmt(j, 'trap_time_star') if R == 3 else '-'} | {j['n_passes']} | {j['control_force_ratio']:.3f} | {cpu:.0f} |")
+                         f"{fmt(j, 'trap_time_star') if R == 3 else '-'} | {j['n_passes']}{' (' + str(j['seeds']) + ' runs)' if j.get('seeds', 1) > 1 else ''} | "
+                         f"{j['control_force_ratio']:.3f} | {cpu:.0f} |")
         L.append("")
         L.append("Across the three gains of the layer control (target: within 3 combined SE, chi^2 p > 0.01), and how far "
                  "the drag moves each quantity from the gain-1 run:\n")
@@ -191,6 +227,7 @@ def main():
     ap.add_argument("--work", required=True, help="folder of the runs (cached by their summaries)")
     ap.add_argument("--bin", default="build/bin")
     ap.add_argument("--jobs", type=int, default=2, help="runs at once")
+    ap.add_argument("--seeds", type=int, default=0, help="at most this many seeds per R = 3 run at gd* = 1 (0: all)")
     ap.add_argument("--render", metavar="OUT_MD", help="only write the tables from the runs in --work")
     a = ap.parse_args()
     if a.render:
