@@ -8,6 +8,7 @@
 #include "core/error.hpp"
 #include "io/hdf5_file.hpp"
 #include "io/format.hpp"
+#include "state/fields.hpp"
 
 namespace percola {
 
@@ -231,71 +232,51 @@ EquilibrateResult run_equilibration(System& s, const EquilibrateOptions& o, Equi
 
 namespace percola {
 
+namespace {
+// The loop state's fields, once (lib/state/fields.hpp), for the checkpoint's /stage_state.
+template <class State, class V>
+void state_fields(State& st, V& v) {
+  v.number("phase", st.phase);
+  v.number("P0", st.P0);
+  v.number("windows", st.windows);
+  v.number("window_samples", st.window_samples);
+  v.number("window_phi_sum", st.window_phi_sum);
+  v.number("window_start_strain", st.window_start_strain);
+  v.number("strain", st.strain);
+  v.number("steps_since_sample", st.steps_since_sample);
+  v.number("controlled", st.controlled);
+  v.number("converged", st.converged);
+  v.number("verifications", st.verifications);
+  v.number("result_phi", st.result_phi);
+  v.number("max_P0", st.max_P0);
+  v.number("result_phi_stderr", st.result_phi_stderr);
+  v.number("best_phi", st.best_phi);
+  v.number("best_P0", st.best_P0);
+  v.number("verify_samples", st.verify_samples);
+  v.number("sum_v_rms_bed", st.sum_v_rms_bed);
+  v.number("sum_stabilising_rms", st.sum_stabilising_rms);
+  v.number("sum_contact_rms", st.sum_contact_rms);
+  v.array("search_log_p", st.search_log_p, "ln(Pa)");
+  v.array("search_phi", st.search_phi, "1");
+  v.array("verify_window_phi", st.verify_window_phi, "1");
+  v.array("t", st.t, "s");
+  v.array("h", st.h, "m");
+  v.array("phi", st.phi, "1");
+  v.array("p0", st.p0, "Pa");
+  v.array("sum_profile_phi", st.sum_profile_phi, "1");
+  v.array("sum_profile_vx", st.sum_profile_vx, "m/s");
+}
+}  // namespace
+
 void write_equilibrate_state(h5::File& f, const EquilibrateState& st) {
-  const std::string g = "/stage_state";
-  f.set_attr(g, "phase", std::int64_t(st.phase));
-  f.set_attr(g, "P0", st.P0);
-  f.set_attr(g, "windows", st.windows);
-  f.set_attr(g, "window_samples", st.window_samples);
-  f.set_attr(g, "window_phi_sum", st.window_phi_sum);
-  f.set_attr(g, "window_start_strain", st.window_start_strain);
-  f.set_attr(g, "strain", st.strain);
-  f.set_attr(g, "steps_since_sample", st.steps_since_sample);
-  f.set_attr(g, "controlled", std::int64_t(st.controlled));
-  f.set_attr(g, "converged", std::int64_t(st.converged));
-  f.set_attr(g, "verifications", std::int64_t(st.verifications));
-  f.set_attr(g, "result_phi", st.result_phi);
-  f.set_attr(g, "max_P0", st.max_P0);
-  f.set_attr(g, "result_phi_stderr", st.result_phi_stderr);
-  f.set_attr(g, "best_phi", st.best_phi);
-  f.set_attr(g, "best_P0", st.best_P0);
-  f.set_attr(g, "verify_samples", st.verify_samples);
-  f.set_attr(g, "sum_v_rms_bed", st.sum_v_rms_bed);
-  f.set_attr(g, "sum_stabilising_rms", st.sum_stabilising_rms);
-  f.set_attr(g, "sum_contact_rms", st.sum_contact_rms);
-  f.write(g + "/search_log_p", st.search_log_p, "ln(Pa)");
-  f.write(g + "/search_phi", st.search_phi, "1");
-  f.write(g + "/verify_window_phi", st.verify_window_phi, "1");
-  f.write(g + "/t", st.t, "s");
-  f.write(g + "/h", st.h, "m");
-  f.write(g + "/phi", st.phi, "1");
-  f.write(g + "/p0", st.p0, "Pa");
-  f.write(g + "/sum_profile_phi", st.sum_profile_phi, "1");
-  f.write(g + "/sum_profile_vx", st.sum_profile_vx, "m/s");
+  fields::Writer w(f, "/stage_state");
+  state_fields(st, w);
 }
 
 EquilibrateState read_equilibrate_state(const h5::File& f) {
-  const std::string g = "/stage_state";
   EquilibrateState st;
-  st.phase = EquilibratePhase(f.attr_int(g, "phase"));
-  st.P0 = f.attr_double(g, "P0");
-  st.windows = f.attr_int(g, "windows");
-  st.window_samples = f.attr_int(g, "window_samples");
-  st.window_phi_sum = f.attr_double(g, "window_phi_sum");
-  st.window_start_strain = f.attr_double(g, "window_start_strain");
-  st.strain = f.attr_double(g, "strain");
-  st.steps_since_sample = f.attr_int(g, "steps_since_sample");
-  st.controlled = f.attr_int(g, "controlled") != 0;
-  st.converged = f.attr_int(g, "converged") != 0;
-  st.verifications = int(f.attr_int(g, "verifications"));
-  st.result_phi = f.attr_double(g, "result_phi");
-  st.max_P0 = f.attr_double(g, "max_P0");
-  st.result_phi_stderr = f.attr_double(g, "result_phi_stderr");
-  st.best_phi = f.attr_double(g, "best_phi");
-  st.best_P0 = f.attr_double(g, "best_P0");
-  st.verify_samples = f.attr_int(g, "verify_samples");
-  st.sum_v_rms_bed = f.attr_double(g, "sum_v_rms_bed");
-  st.sum_stabilising_rms = f.attr_double(g, "sum_stabilising_rms");
-  st.sum_contact_rms = f.attr_double(g, "sum_contact_rms");
-  st.search_log_p = f.read_doubles(g + "/search_log_p");
-  st.search_phi = f.read_doubles(g + "/search_phi");
-  st.verify_window_phi = f.read_doubles(g + "/verify_window_phi");
-  st.t = f.read_doubles(g + "/t");
-  st.h = f.read_doubles(g + "/h");
-  st.phi = f.read_doubles(g + "/phi");
-  st.p0 = f.read_doubles(g + "/p0");
-  st.sum_profile_phi = f.read_doubles(g + "/sum_profile_phi");
-  st.sum_profile_vx = f.read_doubles(g + "/sum_profile_vx");
+  fields::Reader r(f, "/stage_state");
+  state_fields(st, r);
   return st;
 }
 

@@ -10,6 +10,7 @@
 
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
+#include "state/fields.hpp"
 #include "io/json.hpp"
 #include "scene/scene.hpp"
 #include "stage/driver.hpp"
@@ -519,33 +520,43 @@ void write_summary(h5::File& f, const ShearSummary& m) { summary_record(m).write
 
 std::string summary_json(const ShearSummary& m) { return summary_record(m).json({{"stage", "shear"}}); }
 
+namespace {
+// The run's options as the checkpoint's /shear_state holds them, once (lib/state/fields.hpp).
+// The physics overrides (--gamma-dot, --P0, ...) are stored as given, "option--NAME" (below).
+template <class Options, class V>
+void option_fields(Options& o, V& v) {
+  v.number("size_ratio", o.size_ratio);
+  v.named("coupling", o.coupling, kCouplingNames);
+  v.number("passes", o.passes);
+  v.number("max_time", o.max_time);
+  v.number("active_fines", o.active_fines);
+  v.number("band_low", o.band_low);
+  v.number("band_high", o.band_high);
+  v.number("sample_interval_option", o.sample_interval);
+  v.number("trap_window_option", o.trap_window);
+  v.number("trap_fraction", o.trap_fraction);
+  v.number("trap_exit_option", o.trap_exit);
+  v.number("trap_cutoff_option", o.trap_cutoff);
+  v.named("trap_frame", o.trap_frame, kTrapFrameNames);
+  v.number("fine_skin_option", o.fine_skin);
+  v.number("drift_lag_option", o.drift_lag);
+  v.number("batches", o.batches);
+  v.named("interpolation", o.interpolation, kInterpolationNames);
+}
+}  // namespace
+
 void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) const {
   write_state(f, s_);
   const std::string g = "/shear_state";
   for (const auto& [name, value] : defining_options(options_)) f.set_attr(g, "option" + name, value);
-  f.set_attr(g, "size_ratio", options_.size_ratio);
-  f.set_attr(g, "coupling", coupling_name(options_.coupling));
-  f.set_attr(g, "passes", options_.passes);
-  f.set_attr(g, "max_time", options_.max_time);
-  f.set_attr(g, "active_fines", options_.active_fines);
-  f.set_attr(g, "band_low", options_.band_low);
-  f.set_attr(g, "band_high", options_.band_high);
-  f.set_attr(g, "sample_interval_option", options_.sample_interval);
-  f.set_attr(g, "trap_window_option", options_.trap_window);
-  f.set_attr(g, "trap_fraction", options_.trap_fraction);
-  f.set_attr(g, "trap_exit_option", options_.trap_exit);
-  f.set_attr(g, "trap_cutoff_option", options_.trap_cutoff);
-  f.set_attr(g, "trap_frame", trap_frame_name(options_.trap_frame));
+  fields::Writer w(f, g);
+  option_fields(options_, w);
   f.write(g + "/cage_members", cage_, "1 (System indices of each fine's trap-detector cage; -1: none yet)",
           {cage_height_.size(), kCageSize});
   std::vector<double> cage_state;
   for (std::size_t k = 0; k < cage_height_.size(); ++k) cage_state.push_back(cage_height_[k]), cage_state.push_back(cage_offset_[k]);
   f.write(g + "/cage_state", cage_state, "m (each cage's mean height when chosen, accumulated cage displacement)",
           {cage_height_.size(), 2});
-  f.set_attr(g, "fine_skin_option", options_.fine_skin);
-  f.set_attr(g, "drift_lag_option", options_.drift_lag);
-  f.set_attr(g, "batches", std::int64_t(options_.batches));
-  f.set_attr(g, "interpolation", interpolation_name(options_.interpolation));
   f.set_attr(g, "fine_radius", fine_radius_);
   f.set_attr(g, "fine_mass", fine_mass_);
   f.set_attr(g, "fine_density", fine_density_);
@@ -563,23 +574,8 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   const std::string g = "/shear_state";
   if (!f.exists(g)) throw Error(f.path() + " holds no shear-stage state");
   ShearOptions& o = r.options_;
-  o.size_ratio = f.attr_double(g, "size_ratio");
-  o.coupling = parse_coupling(f.attr_string(g, "coupling"));
-  o.passes = f.attr_int(g, "passes");
-  o.max_time = f.attr_double(g, "max_time");
-  o.active_fines = f.attr_int(g, "active_fines");
-  o.band_low = f.attr_double(g, "band_low");
-  o.band_high = f.attr_double(g, "band_high");
-  o.sample_interval = f.attr_double(g, "sample_interval_option");
-  o.trap_window = f.attr_double(g, "trap_window_option");
-  o.trap_fraction = f.attr_double(g, "trap_fraction");
-  o.trap_exit = f.attr_double(g, "trap_exit_option");
-  o.trap_cutoff = f.attr_double(g, "trap_cutoff_option");
-  o.trap_frame = parse_trap_frame(f.attr_string(g, "trap_frame"));
-  o.fine_skin = f.attr_double(g, "fine_skin_option");
-  o.drift_lag = f.attr_double(g, "drift_lag_option");
-  o.batches = std::size_t(f.attr_int(g, "batches"));
-  o.interpolation = parse_interpolation(f.attr_string(g, "interpolation"));
+  fields::Reader rd(f, g);
+  option_fields(o, rd);
   o.threads = r.s_.params.threads;
   // The overrides as they were given, for the resume check.
   auto given = [&](const std::string& name) -> std::optional<double> {
