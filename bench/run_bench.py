@@ -398,7 +398,7 @@ def shear_run(bin_dir, bed, cwd, tag, R, coupling, gamma_dot, p0, passes, fines,
 
 
 def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt, reuse, kappa=0.0, load=None,
-                         planes=False):
+                         planes=False, fixed_gap=False):
     """The same run in LIGGGHTS: the percola bed as a data file (both codes start from the same
     state), fines as atom type 4 placed at t = 0 just below the top plane as percola inserts them
     (centre 1.01 fine radii below it, random x, z where they overlap nothing, the top wall's x
@@ -409,7 +409,8 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     default the 1000 Pa of the reference scene). With `planes`, the fines (only) also meet
     percola's two planes behind the walls (fix wall/gran primitive planes: the bottom plane, and
     the top plane at its initial height, moving in x with the wall), so that they cannot leave
-    through the holes of the walls' monolayers."""
+    through the holes of the walls' monolayers. With `fixed_gap` the top wall does not move in y
+    (fix move linear V 0 0, no load) and its plane stays at the bed's top plane."""
     lig = os.path.join(work, "liggghts")
     os.makedirs(lig, exist_ok=True)
     rng = np.random.default_rng(20261213)
@@ -464,10 +465,12 @@ def liggghts_percolation(bed, work, R, gamma_dot, n_fines, passes, max_time, dt,
     offset = bed["top_y"] - float((bed["mass"][top_mask] * pos[top_mask, 1]).sum() / bed["mass"][top_mask].sum())
     top_plane = (f"fix ptop fines wall/gran model hertz tangential history primitive type 3 yplane ${{ytop}} "
                  f"shear x {vw!r}\n")
+    top_motion = (f"fix shM top move linear {vw!r} 0.0 0.0\n" if fixed_gap else
+                  f"fix shF top aveforce NULL {fy!r} NULL\nfix shM top move linear {vw!r} NULL 0.0\n")
     drag = "" if not planes else (
         f"fix pbot fines wall/gran model hertz tangential history primitive type 2 yplane {bed['y_bottom']!r}\n"
         f"variable ytop equal xcm(top,y)+{offset!r}\n" + top_plane)
-    replace_plane = "" if not planes else "unfix ptop\n" + top_plane
+    replace_plane = "" if not planes or fixed_gap else "unfix ptop\n" + top_plane
     drag += "" if not kappa else (
         f"variable fdrag atom {kappa!r}*{gamma_dot!r}*mass*({gamma_dot!r}*(y-{bed['y_bottom']!r})-vx)\n"
         "fix ctl bed addforce v_fdrag 0.0 0.0\n")
@@ -498,9 +501,7 @@ group mobile type 1 4
 group dumped type 3 4
 fix integr mobile nve/sphere
 fix frz bot freeze
-fix shF top aveforce NULL {fy!r} NULL
-fix shM top move linear {vw!r} NULL 0.0
-{drag}region rlow block INF INF INF {y_low!r} INF INF units box
+{top_motion}{drag}region rlow block INF INF INF {y_low!r} INF INF units box
 variable done equal {n_fines}-count(fines)+count(fines,rlow)
 thermo_style custom step atoms ke v_done cpu
 thermo       {chunk}
@@ -747,13 +748,13 @@ SCENE5 = ["--lx", "12", "--lz", "8", "--height", "16", "--seed", "1"]  # the sen
 
 def equilibrated_drag_bed(bin_dir, bed_path, work, gamma_dot):
     """percola-equilibrate of a bed at gamma_dot under the per-particle drag (its P0 search and
-    verification), the top wall's z then held fixed as in section 3. Cached on the input's hash
-    and the options."""
+    verification), the top wall then held at its height and z (the gap the drag's P0 gives).
+    Cached on the input's hash and the options."""
     import h5py
     os.makedirs(work, exist_ok=True)
-    eq, fixed, stamp = (os.path.join(work, n) for n in ("eq.h5", "eq_fixz.h5", "eq.stamp"))
+    eq, fixed, stamp = (os.path.join(work, n) for n in ("eq.h5", "eq_fixed_gap.h5", "eq.stamp"))
     opts = ["--gamma-dot", repr(gamma_dot), "--control", "drag", "--kappa", repr(KAPPA5), "--threads", "1", "--quiet"]
-    key = sha(bed_path) + " ".join(opts)
+    key = sha(bed_path) + " ".join(opts) + " fixed gap"
     if not (os.path.exists(stamp) and open(stamp).read() == key and os.path.exists(fixed)):
         log(f"section 5: percola-equilibrate at gd* = {GD5} under the drag (kappa {KAPPA5:g})")
         out, _, _ = timed([os.path.join(bin_dir, "percola-equilibrate"), "--in", bed_path, "--out", eq] + opts, work,
@@ -762,7 +763,9 @@ def equilibrated_drag_bed(bin_dir, bed_path, work, gamma_dot):
             f.write(out.strip().split("\n")[-1] + "\n")
         shutil.copyfile(eq, fixed)
         with h5py.File(fixed, "r+") as f:
-            f["top_wall"].attrs["free_z"] = 0
+            for q in ("free_y", "free_z"):
+                f["top_wall"].attrs[q] = 0
+            f["top_wall"].attrs["vy"] = 0.0
             f["top_wall"].attrs["vz"] = 0.0
         with open(stamp, "w") as f:
             f.write(key)
@@ -799,7 +802,7 @@ def section5(bin_dir, work, reuse):
             json.dump(runs[f"percola_{coupling}"], f)
     dt_fine = runs["percola_two-way"]["dt_fine"]
     runs["LIGGGHTS"] = liggghts_percolation(bed, w5, R5, gamma_dot, FINES5, PASSES5, MAX_TIME5, dt_fine, reuse,
-                                            kappa=KAPPA5, load=bed["applied_force"], planes=True)
+                                            kappa=KAPPA5, load=bed["applied_force"], planes=True, fixed_gap=True)
     L = runs["LIGGGHTS"]
     for k in ("percola_tracer", "percola_two-way"):
         P = runs[k]
@@ -1318,13 +1321,13 @@ def markdown_control(res):
              f"P0 = {p['P0_Pa']:.1f} Pa, band phi {fmt_opt(e.get('phi'), '.4f')}, phi_controlled "
              f"{e.get('phi_controlled')}, profile linearity error {fmt_opt(e.get('profile_linearity_error'), '.4f')}, "
              f"bed vrms* {fmt_opt(e.get('v_rms_bed_star'), '.3f')}, control force ratio {fmt_opt(e.get('control_force_ratio'), '.3f')}), then "
-             f"sheared at that P0 (LIGGGHTS: `fix aveforce` with the same extra load) with fines of R = {p['R']} "
+             f"sheared at the gap that P0 gives, the top wall held at its height in both codes (percola: the wall "
+             f"not free in y or z, so its speed gamma_dot h is constant; LIGGGHTS: `fix move linear` at that speed), "
+             f"with fines of R = {p['R']} "
              f"as in section 3: {p['fines']} fines, {p['passes']} passes, one core each, the same pass bookkeeping; "
              f"LIGGGHTS's fines also meet percola's two planes behind the walls (`fix wall/gran` primitive planes for "
-             f"the fines only; the top one moving in x at the wall's speed and re-placed before every chunk of "
-             f"{p['runs']['LIGGGHTS']['chunk_steps']} steps at the top wall's height, its particles' centre of mass plus "
-             f"the start offset; the band and the escapes use that plane), "
-             f"without which they left through the holes of the top monolayer, which the wall hits at "
+             f"the fines only, the top one moving in x at the wall's speed), without which they left through the holes "
+             f"of the top monolayer, which the wall hits at "
              f"gamma_dot h = {p['runs']['LIGGGHTS']['wall_speed_m_s']:.2f} m/s. percola "
              f"built from commit {p.get('percola_commit', 'unknown')}. "
              f"If the codes agree and vp* stays flat at high gd*, the cause is the scene or the control, not the engine.\n")
@@ -1342,8 +1345,8 @@ def markdown_control(res):
              for k in ("percola_tracer", "percola_two-way") for q in ("v_p_star", "v_rms_star"))
     L.append(f"Target (measured, not asserted): vp* and vrms* of both percola couplings within three combined "
              f"standard errors of LIGGGHTS: **{'met' if ok else 'NOT met'}**. The set-up differences of section 3 "
-             f"apply (the top wall at gamma_dot h(t) in percola and gamma_dot h0 in LIGGGHTS; re-insertion against one "
-             f"batch; the top plane); LIGGGHTS's fines escaped upward {G_['n_escaped']} times." +
+             f"apply but for the wall's motion (here the same in both): re-insertion against one batch, and the wall "
+             f"contacts' effective mass; LIGGGHTS's fines escaped upward {G_['n_escaped']} times." +
              (" The LIGGGHTS run was REUSED from the cache (`--reuse-liggghts`)." if G_.get("reused_from_cache") else "")
              + "\n")
     return L
