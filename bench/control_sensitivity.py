@@ -96,7 +96,10 @@ def run_all(a):
         list(ex.map(lambda job: run(*job), eq_jobs))
     shear_jobs = []
     for gd in GDSTARS:
+        # The gain-1 bed's P0 to 4 significant digits; at gd* = 0.03 every bed holds the top
+        # wall's weight alone (the same P0), which the runs keep.
         p0 = last_json(os.path.join(w, f"eq-g1-gd{gd}.h5.json"))["P0"]
+        p0_opt = [] if gd == "0.03" else ["--P0", f"{p0:.4g}"]
         for tag, R, coupling, n03, n1, seeds in HALVES:
             seeds = seeds if gd == "1" else (5,)
             for seed in seeds[:a.seeds or None]:
@@ -106,8 +109,8 @@ def run_all(a):
                         continue
                     shear_jobs.append(([os.path.join(b, "percola-shear"), "--quiet", "--in", os.path.join(w, f"eq-{c}-gd{gd}.h5"),
                                         "--out", out, "--R", str(R), "--coupling", coupling, "--active-fines", "64",
-                                        "--passes", str(n03 if gd == "0.03" else n1), "--max-time", "40", "--seed", str(seed),
-                                        "--P0", repr(p0)], out + ".json"))
+                                        "--passes", str(n03 if gd == "0.03" else n1), "--max-time", "40", "--seed", str(seed)]
+                                       + p0_opt, out + ".json"))
     with ThreadPoolExecutor(a.jobs) as ex:
         list(ex.map(lambda job: run(*job), shear_jobs))
 
