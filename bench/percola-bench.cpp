@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   CLI::App app{"percola-bench: time the DEM engine on the default scene (docs/model.md, sections Units and Scene and walls), on a checkpoint or on a LIGGGHTS dump"};
   std::uint64_t steps = 2000, settle_steps = 20000, sample_every = 100;
   int threads = 1;
-  double gamma_dot = 5.0, kappa = 1.0, youngs = 0, poisson = -2, skin = 0, skin_m = 0, dt_fraction = 0, dt = 0;
+  double gamma_dot = 5.0, kappa = kDragKappa, youngs = 0, poisson = -2, skin = 0, skin_m = 0, dt_fraction = 0, dt = 0;
   double wall_speed = 0, applied_pressure = -1;
   bool fix_top_z = false, plain_skin = false;
   std::string in, dump, type_kinds = "1=bed,2=bottom_wall,3=top_wall,4=fine", integrator = "improved", samples;
@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
   app.add_option("--steps", steps, "timed steps")->capture_default_str();
   app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); with --in, replaces the checkpoint's and drives the top wall")->capture_default_str();
-  app.add_option("--kappa", kappa, "stabilising-force gain (dimensionless); with --in or --from-liggghts-dump, replaces the start state's")->capture_default_str();
+  app.add_option("--kappa", kappa, "per-particle drag's gain (dimensionless) on the default scene; with --in or --from-liggghts-dump, replaces the start state's (default there: the state's, 0 for a dump)")->capture_default_str();
   app.add_option("--settle-steps", settle_steps,
                  "untimed steps that let the default scene's loose lattice settle first")->capture_default_str();
   app.add_option("--seed", seed, "random seed of the default scene")->capture_default_str();

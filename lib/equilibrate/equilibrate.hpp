@@ -31,7 +31,7 @@ struct EquilibrateOptions {
   // 100, 3.0 % at 200, 3.3 % at 300).
   ProfileControl control = ProfileControl::Layer;
   double control_gain = 1.0;
-  double kappa = 150.0;
+  double kappa = kDragKappa;
   double P0_initial = 0;         // Pa; 0: rho (gamma_dot d / 0.075)^2, at least the floor
   double P0_floor = 0;           // Pa; 0: the top wall's weight alone (no applied force)
   double spinup_strain = 1.0;

@@ -10,6 +10,10 @@
 
 namespace percola {
 
+// The per-particle drag's gain kappa where a drag is asked for without one (percola-equilibrate
+// --control drag, percola-bench's default scene): the one home of its default.
+inline constexpr double kDragKappa = 150.0;
+
 // The control layer of a height y above the bottom plane, `per_metre` = layers / h(t) (the
 // one expression that the force loop, the layer means and the reports share).
 inline std::size_t layer_index(double y, double per_metre, std::size_t layers) {
