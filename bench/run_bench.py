@@ -1349,6 +1349,13 @@ def markdown_control(res):
              f"contacts' effective mass; LIGGGHTS's fines escaped upward {G_['n_escaped']} times." +
              (" The LIGGGHTS run was REUSED from the cache (`--reuse-liggghts`)." if G_.get("reused_from_cache") else "")
              + "\n")
+    L.append("Open: the protocols differ in how fines are sampled. percola re-inserts every fine whose pass ends, so its "
+             "passes sample the steady state; LIGGGHTS has one batch of fines, stopped at the P-th pass. At gd* = 1 the "
+             "fines diffuse far more than they drift (vrms*/vp* about 15), transit times spread widely, and the first "
+             "passes of one batch are its fastest fines (those that never entered the band by then count for nothing), "
+             "which would raise LIGGGHTS's vp* and change its in-band sampling of vrms*. Until LIGGGHTS re-inserts fines "
+             "as percola does (or percola runs one batch), a disagreement here does not separate the engine from the "
+             "set-up.\n")
     return L
 
 
