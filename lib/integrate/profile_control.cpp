@@ -68,10 +68,6 @@ double System::control_proportional_gain() const {
   return LayerControl::proportional_gain(params.gamma_dot, params.gravity, gap(), params.dt, params.control_gain);
 }
 
-std::size_t System::control_layer(double y, std::size_t layers) const {
-  return layer_index(y - box.y_bottom, double(layers) / gap(), layers);
-}
-
 void System::update_layer_control() {
   layer_control_.update(particles, box.y_bottom, gap(), box.d, params.gamma_dot, params.dt,
                         control_proportional_gain(), params.control_integral);

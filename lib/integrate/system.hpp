@@ -152,8 +152,6 @@ class System {
   const std::vector<double>& control_layer_integral() const { return layer_control_.integral(); }
   const std::vector<double>& control_layer_acceleration() const { return layer_control_.acceleration(); }
   void restore_control_state(std::vector<double> integral, std::vector<double> acceleration);
-  // The layer a height falls in, out of `layers` across the gap.
-  std::size_t control_layer(double y, std::size_t layers) const;
 
   double kinetic_energy(Kind k) const;   // translational + rotational (J)
   // Total mechanical energy of the integrated particles: kinetic, gravitational
