@@ -341,7 +341,7 @@ def figure_high_shear(study, directory):
     law_vrms = report.fluctuation_law(study)
     f = Figure("fig3_high_shear", "high-shear laws: vp*, vrms* and gd*",
                "(a) vp* against gd* with the fitted vp* = A_R gd*^-a (gd* >= 0.4); (b) vrms* of the fines against gd*, "
-               "with the bed particles' vrms* (crosses) and vrms* = D_R gd*^s fitted by this report (gd* >= 0.4); "
+               "with the bed particles' vrms* (crosses) and the fitted vrms* = D_R gd*^s (gd* >= 0.4); "
                "(c) vp* against vrms* with the fitted vp* = B_R vrms*^-b (vrms* >= 0.4), coloured by the bed-fine "
                "restitution where it varies. Static runs are not shown.")
     st = style(study)
@@ -398,7 +398,7 @@ def figure_high_shear(study, directory):
         f.notes.append("(b) the bed particles' vrms* is not recorded in the shear files")
     if law_vrms.fitted:
         b.plot([], [], color="0.3", lw=1.4,
-               label=r"$D_R\,\dot\gamma^{*\,s}$ (this report)" + f", s = {report.fmt_pm(law_vrms.exponent, max(law_vrms.exponent_stderr, law_vrms.exponent_stderr_scaled))}")
+               label=r"$D_R\,\dot\gamma^{*\,s}$" + f", s = {report.fmt_pm(law_vrms.exponent, max(law_vrms.exponent_stderr, law_vrms.exponent_stderr_scaled))}")
     else:
         f.notes.append(f"(b) vrms* = D_R gd*^s not fitted — {law_vrms.reason}")
     b.axvline(0.4, color="0.6", ls=":", lw=1)

@@ -58,7 +58,7 @@ def published_error(text):
     return 0.5 * 10.0 ** (-len(text.split(".")[1]))
 
 
-# ---- a joint power law in log space (vrms* = D_R gd*^s, which percola-fit does not fit) ----
+# ---- the fines' fluctuation law vrms* = D_R gd*^s, as percola-fit fits it ----------------
 
 
 @dataclass
@@ -74,62 +74,27 @@ class PowerLaw:
     x_min: float = 0.4
 
 
-def fit_joint_power_law(groups, x_of, y_of, err_of, x_min, min_per_group=2):
-    """y = D_k x^s with one exponent s for all groups, weighted least squares in ln y
-    (sigma_ln y = err / y); errors from the unscaled covariance, and scaled by sqrt(chi2_red)."""
-    rows, labels = [], []
-    for g in groups:
-        pts = []
-        for r in g.sheared:
-            x, y, e = x_of(r), y_of(r), err_of(r)
-            if is_finite(x) and is_finite(y) and is_finite(e) and x >= x_min and y > 0 and e > 0:
-                pts.append((math.log(x), math.log(y), e / y))
-        if len(pts) >= min_per_group:
-            labels.append(g.label)
-            rows.append(pts)
-    n = sum(len(p) for p in rows)
-    k = len(rows)
-    if k == 0:
-        return PowerLaw(False, f"no group has {min_per_group} points at gd* >= {number(x_min)}", x_min=x_min)
-    xs = np.array([[p[0]] for pts in rows for p in pts])
-    if np.ptp(xs) == 0:
-        return PowerLaw(False, "all points have the same gd*", x_min=x_min)
-    A = np.zeros((n, k + 1))
-    b = np.zeros(n)
-    i = 0
-    for j, pts in enumerate(rows):
-        for lx, ly, s in pts:
-            A[i, j] = 1.0 / s
-            A[i, k] = lx / s
-            b[i] = ly / s
-            i += 1
-    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
-    cov = np.linalg.pinv(A.T @ A)
-    chi2 = float(np.sum((A @ sol - b) ** 2))
-    dof = n - (k + 1)
-    chi2_red = chi2 / dof if dof > 0 else NAN
-    s_err = math.sqrt(max(cov[k, k], 0.0))
-    pref = {}
-    for j, label in enumerate(labels):
-        D = math.exp(sol[j])
-        pref[label] = (D, D * math.sqrt(max(cov[j, j], 0.0)))
-    return PowerLaw(
-        True,
-        exponent=float(sol[k]),
-        exponent_stderr=s_err,
-        exponent_stderr_scaled=s_err * math.sqrt(chi2_red) if is_finite(chi2_red) else s_err,
-        prefactors=pref,
-        chi2_red=chi2_red,
-        n_points=n,
-        x_min=x_min,
-    )
-
-
 def fluctuation_law(study):
-    """vrms* = D_R gd*^s for gd* >= 0.4 (docs/model.md, section Published results: vrms* proportional to gd*)."""
-    return fit_joint_power_law(
-        study.groups, lambda r: r.gamma_dot_star, lambda r: r.v_rms_star, lambda r: r.v_rms_star_stderr, 0.4
-    )
+    """vrms* = D_R gd*^s for gd* >= 0.4 (docs/model.md, "Fitted models"), read from the fit
+    file's /fluctuation_rate (s) and each group's fluctuation_rate (D_R)."""
+    fit = study.fit
+    if fit is None:
+        return PowerLaw(False, "no fit file")
+    node = fit.root.sub("fluctuation_rate")
+    x_min = as_float(node.attrs.get("range_min"), 0.4)
+    n = int(as_float(node.attrs.get("n_points"), 0))
+    if not node.attrs:
+        return PowerLaw(False, "the fit file has no vrms* = D_R gd*^s fit (made by an older percola-fit)", x_min=x_min)
+    if not node.fitted() or node.param("s") is None:
+        return PowerLaw(False, node.reason(), n_points=n, x_min=x_min)
+    v, e, es = node.param("s")
+    pref = {}
+    for g in fit.groups:
+        p = g.node.sub("fluctuation_rate").param("D")
+        if p is not None:
+            pref[g.label] = (p[0], p[1])
+    return PowerLaw(True, exponent=v, exponent_stderr=e, exponent_stderr_scaled=es, prefactors=pref,
+                    chi2_red=as_float(node.attrs.get("chi2_red")), n_points=n, x_min=x_min)
 
 
 # ---- the comparison with the published numbers --------------------------------------------
@@ -335,7 +300,7 @@ def comparisons(study, law_vrms):
     if law_vrms.fitted:
         e = max(law_vrms.exponent_stderr, law_vrms.exponent_stderr_scaled if is_finite(law_vrms.exponent_stderr_scaled) else 0)
         rows.append(Comparison(q, "1", fmt_pm(law_vrms.exponent, e), verdict(law_vrms.exponent, e, 1.0, 0.0),
-                               f"fitted by this report (weighted, in ln vrms*); {law_vrms.n_points} points"))
+                               f"percola-fit (weighted least squares, one exponent for all R); {law_vrms.n_points} points"))
     else:
         rows.append(Comparison(q, "1", "—", not_measured(law_vrms.reason)))
 
@@ -741,7 +706,7 @@ def fits_section(study, law_vrms):
         for g in fit.groups:
             n = g.node
             low, peak = n.sub("low_shear"), n.sub("peak")
-            hr, hf = n.sub("high_shear_rate"), n.sub("high_shear_fluctuation")
+            hr, hf, hv = n.sub("high_shear_rate"), n.sub("high_shear_fluctuation"), n.sub("fluctuation_rate")
             c1 = as_float(n.attrs.get("c1"))
             c1_err = as_float(n.attrs.get("c1_stderr"), 0.0)
             rows.append((
@@ -756,12 +721,15 @@ def fits_section(study, law_vrms):
                 f"{fmt(as_float(peak.attrs.get('measured_gamma_dot_star')), 3)} / {fmt(as_float(peak.attrs.get('measured_v_p_star')), 3)}",
                 pe(hr, "A", "vp* = A_R gd*^-a", g.label), int(as_float(hr.attrs.get("n_points"), 0)),
                 pe(hf, "B", "vp* = B_R vrms*^-b", g.label), int(as_float(hf.attrs.get("n_points"), 0)),
+                pe(hv, "D", "vrms* = D_R gd*^s", g.label) if hv.attrs else "—", int(as_float(hv.attrs.get("n_points"), 0)),
             ))
         text.append(table(("R", "P_p", "c1", "c2", "C", "chi2_red (low shear)", "n (low shear)", "gd*_peak", "vp*_peak",
-                           "chi2_red (peak)", "measured max gd* / vp*", "A_R", "n (A)", "B_R", "n (B)"), rows))
+                           "chi2_red (peak)", "measured max gd* / vp*", "A_R", "n (A)", "B_R", "n (B)", "D_R", "n (D)"), rows))
         joint = []
-        for node_name, name in (("high_shear_rate", "a"), ("high_shear_fluctuation", "b")):
+        for node_name, name in (("high_shear_rate", "a"), ("high_shear_fluctuation", "b"), ("fluctuation_rate", "s")):
             node = fit.root.sub(node_name)
+            if not node.attrs:
+                continue  # a fit file from before percola-fit fitted this law
             law = node.attrs.get("law", node_name)
             if node.fitted() and node.param(name):
                 v, e, es = node.param(name)
@@ -771,11 +739,6 @@ def fits_section(study, law_vrms):
             else:
                 joint.append((law, "not fitted: " + node.reason(), "—", int(as_float(node.attrs.get("n_points"), 0)),
                               f">= {fmt(as_float(node.attrs.get('range_min')), 3)}"))
-        if law_vrms.fitted:
-            joint.append(("vrms* = D_R gd*^s (this report)", f"s = {fmt_pm(law_vrms.exponent, law_vrms.exponent_stderr)} "
-                          f"[{fmt(law_vrms.exponent_stderr_scaled, 2)}]", fmt(law_vrms.chi2_red, 3), law_vrms.n_points, ">= 0.4"))
-        else:
-            joint.append(("vrms* = D_R gd*^s (this report)", "not fitted: " + law_vrms.reason, "—", law_vrms.n_points, ">= 0.4"))
         text.append("\nHigh-shear laws (one exponent for all groups):\n")
         text.append(table(("law", "exponent", "chi2_red", "n", "range"), joint))
         if notes:
@@ -784,10 +747,6 @@ def fits_section(study, law_vrms):
         unmatched = [g.display() for g in study.groups if g.fit is None]
         if unmatched:
             text.append("\nGroups of shear runs absent from the fit file (no curves drawn): " + "; ".join(unmatched) + ".\n")
-    if fit is None and law_vrms.fitted:
-        text.append(f"\nvrms* = D_R gd*^s (fitted by this report, gd* >= 0.4): s = "
-                    f"{fmt_pm(law_vrms.exponent, law_vrms.exponent_stderr)}, chi2_red = {fmt(law_vrms.chi2_red, 3)}, "
-                    f"{law_vrms.n_points} points.\n")
     return "\n".join(text)
 
 

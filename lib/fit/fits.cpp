@@ -227,7 +227,8 @@ LowShearFit fit_low_shear(const std::vector<Measurement>& points, double c1,
   return fit;
 }
 
-JointPowerLawFit fit_joint_power_law(const std::vector<std::vector<Measurement>>& groups) {
+JointPowerLawFit fit_joint_power_law(const std::vector<std::vector<Measurement>>& groups,
+                                     const std::string& quantity) {
   JointPowerLawFit fit;
   fit.groups.resize(groups.size());
   fit.quality.n_parameters = 1;
@@ -241,7 +242,7 @@ JointPowerLawFit fit_joint_power_law(const std::vector<std::vector<Measurement>>
                                         std::to_string(kMinPowerLawPointsPerGroup) + " needed");
       continue;
     }
-    require_usable_errors(groups[k], "v_p_star");
+    require_usable_errors(groups[k], quantity);
     for (const auto& p : groups[k])
       if (!(p.x > 0)) throw Error(p.source + ": a power-law point needs x > 0");
     included.push_back(k);

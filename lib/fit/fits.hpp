@@ -84,8 +84,10 @@ struct JointPowerLawFit {
 };
 
 // groups[k]: the points of group k (x > 0). Groups with fewer than
-// kMinPowerLawPointsPerGroup points are left out (reported as not fitted).
-JointPowerLawFit fit_joint_power_law(const std::vector<std::vector<Measurement>>& groups);
+// kMinPowerLawPointsPerGroup points are left out (reported as not fitted). `quantity` names
+// y in the error for a point without a usable standard error.
+JointPowerLawFit fit_joint_power_law(const std::vector<std::vector<Measurement>>& groups,
+                                     const std::string& quantity = "v_p_star");
 
 // Peak of vp* against gd* (x = gd* > 0, y = vp*): a weighted parabola in ln gd* through
 // the top 3 to 5 points around the measured maximum (the maximum, its neighbour on each

@@ -105,6 +105,7 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
   f.write(data + "/used_low_shear", g.used_low_shear, "1");
   f.write(data + "/used_high_shear_rate", g.used_high_shear_rate, "1");
   f.write(data + "/used_high_shear_fluctuation", g.used_high_shear_fluctuation, "1");
+  f.write(data + "/used_fluctuation_rate", g.used_fluctuation_rate, "1");
 
   double gd_min = 0, gd_max = 0, vrms_max = 0;
   for (const auto& p : g.points) {
@@ -178,7 +179,8 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
 
   auto write_power_law = [&](const std::string& object, const PowerLawGroupFit& fit,
                              const JointPowerLawFit& joint, const std::string& name,
-                             const std::string& x_name, double x_min, double x_max) {
+                             const std::string& x_name, const std::string& y_name,
+                             double exponent_sign, double x_min, double x_max) {
     f.create_group(object);
     write_status(f, object, fit.status);
     f.set_attr(object, "n_points", static_cast<std::int64_t>(fit.n_points));
@@ -188,15 +190,21 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
     if (!(x_max > x_min)) return;
     const auto grid = log_grid(x_min, x_max, kCurvePoints);
     std::vector<double> curve;
-    for (double x : grid) curve.push_back(power_law(fit.prefactor.value, joint.exponent.value, x));
+    for (double x : grid)
+      curve.push_back(power_law(fit.prefactor.value, exponent_sign * joint.exponent.value, x));
     f.write(object + "/curve_" + x_name, grid, "1");
-    f.write(object + "/curve_v_p_star", curve, "1");
+    f.write(object + "/curve_" + y_name, curve, "1");
   };
   write_power_law(root + "/high_shear_rate", g.high_shear_rate, study.high_shear_rate, "A",
-                  "gamma_dot_star", study.settings.high_shear_min_gamma_dot_star, 2 * gd_max);
+                  "gamma_dot_star", "v_p_star", 1.0, study.settings.high_shear_min_gamma_dot_star,
+                  2 * gd_max);
   write_power_law(root + "/high_shear_fluctuation", g.high_shear_fluctuation,
-                  study.high_shear_fluctuation, "B", "v_rms_star",
+                  study.high_shear_fluctuation, "B", "v_rms_star", "v_p_star", 1.0,
                   study.settings.high_shear_min_v_rms_star, 2 * vrms_max);
+  // vrms* = D_R gd*^s: the joint exponent holds s, so the curve's power is -(-s).
+  write_power_law(root + "/fluctuation_rate", g.fluctuation_rate, study.fluctuation_rate, "D",
+                  "gamma_dot_star", "v_rms_star", -1.0,
+                  study.settings.high_shear_min_gamma_dot_star, 2 * gd_max);
 }
 
 // ---- JSON ---------------------------------------------------------------------------------
@@ -274,6 +282,7 @@ void write_fit_file(h5::File& file, const StudyFit& study, const std::vector<std
   if (study.high_shear_rate.status.fitted) flat_parameter("a", "", study.high_shear_rate.exponent);
   if (study.high_shear_fluctuation.status.fitted)
     flat_parameter("b", "", study.high_shear_fluctuation.exponent);
+  if (study.fluctuation_rate.status.fitted) flat_parameter("s", "", study.fluctuation_rate.exponent);
   for (const auto& g : study.groups) {
     const std::string tag = "_R=" + g.label;
     file.set_attr(s, "c1" + tag, g.c1);
@@ -285,6 +294,7 @@ void write_fit_file(h5::File& file, const StudyFit& study, const std::vector<std
     if (g.high_shear_rate.status.fitted) flat_parameter("A", tag, g.high_shear_rate.prefactor);
     if (g.high_shear_fluctuation.status.fitted)
       flat_parameter("B", tag, g.high_shear_fluctuation.prefactor);
+    if (g.fluctuation_rate.status.fitted) flat_parameter("D", tag, g.fluctuation_rate.prefactor);
     if (g.peak.status.fitted) {
       flat_parameter("gamma_dot_star_peak", tag, g.peak.gamma_dot_star);
       flat_parameter("v_p_star_peak", tag, g.peak.v_p_star);
@@ -303,6 +313,8 @@ void write_fit_file(h5::File& file, const StudyFit& study, const std::vector<std
               study.settings.high_shear_min_gamma_dot_star);
   write_joint(file, "/high_shear_fluctuation", study.high_shear_fluctuation, "b",
               "vp* = B_R vrms*^-b", study.settings.high_shear_min_v_rms_star);
+  write_joint(file, "/fluctuation_rate", study.fluctuation_rate, "s", "vrms* = D_R gd*^s",
+              study.settings.high_shear_min_gamma_dot_star);
   for (const auto& g : study.groups) write_group(file, g, study, inputs);
 }
 
@@ -323,6 +335,7 @@ std::string summary_json(const StudyFit& study) {
        });
   j += ",\"a\":" + json_joint(study.high_shear_rate);
   j += ",\"b\":" + json_joint(study.high_shear_fluctuation);
+  j += ",\"s\":" + json_joint(study.fluctuation_rate);
   j += ",\"A\":" + json_by_group(study, [](const GroupFit& g) {
          return g.high_shear_rate.status.fitted ? json_parameter(g.high_shear_rate.prefactor)
                                                 : json_not_fitted(g.high_shear_rate.status);
@@ -331,6 +344,10 @@ std::string summary_json(const StudyFit& study) {
          return g.high_shear_fluctuation.status.fitted
                     ? json_parameter(g.high_shear_fluctuation.prefactor)
                     : json_not_fitted(g.high_shear_fluctuation.status);
+       });
+  j += ",\"D\":" + json_by_group(study, [](const GroupFit& g) {
+         return g.fluctuation_rate.status.fitted ? json_parameter(g.fluctuation_rate.prefactor)
+                                                 : json_not_fitted(g.fluctuation_rate.status);
        });
   j += ",\"peaks\":" + json_by_group(study, [](const GroupFit& g) {
          std::string measured =
@@ -353,14 +370,18 @@ std::string summary_json(const StudyFit& study) {
   j += ",\"high_shear_fluctuation\":" +
        (study.high_shear_fluctuation.status.fitted
             ? json_chi2_red(study.high_shear_fluctuation.quality)
-            : std::string("null")) +
+            : std::string("null"));
+  j += ",\"fluctuation_rate\":" + (study.fluctuation_rate.status.fitted
+                                       ? json_chi2_red(study.fluctuation_rate.quality)
+                                       : std::string("null")) +
        "}";
   j += ",\"n_points\":{\"low_shear\":" + json_by_group(study, [](const GroupFit& g) {
          return std::to_string(g.low_shear.quality.n_points);
        });
   j += ",\"high_shear_rate\":" + std::to_string(study.high_shear_rate.quality.n_points);
   j += ",\"high_shear_fluctuation\":" +
-       std::to_string(study.high_shear_fluctuation.quality.n_points) + "}";
+       std::to_string(study.high_shear_fluctuation.quality.n_points);
+  j += ",\"fluctuation_rate\":" + std::to_string(study.fluctuation_rate.quality.n_points) + "}";
   j +=
       ",\"error_convention\":\"stderr: unscaled covariance; stderr_scaled: times sqrt(chi2_red)\"}";
   return j;
@@ -386,8 +407,9 @@ std::string markdown_table(const StudyFit& study) {
              ? "gd* <= " + fmt(*study.settings.low_shear_max_gamma_dot_star)
              : std::string("the points at and below the measured peak of vp*"))
      << ". Peak: parabola in ln gd* through the top 3 to 5 points around the measured maximum.\n\n";
-  md << "| R | P_p | c1 | c2 | C | chi2_red | n | gd*_peak | vp*_peak | A_R | n | B_R | n |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| R | P_p | c1 | c2 | C | chi2_red | n | gd*_peak | vp*_peak | A_R | n | B_R | n | D_R | n "
+        "|\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& g : study.groups) {
     const auto& ls = g.low_shear;
     const std::string pp = g.passing_probability ? fmt(*g.passing_probability, 4) : "—";
@@ -402,10 +424,13 @@ std::string markdown_table(const StudyFit& study) {
                                with_error(g.high_shear_rate.prefactor));
     const std::string B = cell(g.high_shear_fluctuation.status, "vp* = B_R vrms*^-b", g.label,
                                with_error(g.high_shear_fluctuation.prefactor));
+    const std::string D = cell(g.fluctuation_rate.status, "vrms* = D_R gd*^s", g.label,
+                               with_error(g.fluctuation_rate.prefactor));
     md << "| " << g.label << " | " << pp << " | " << fmt(g.c1, 4) << " | " << c2 << " | " << C
        << " | " << chi2 << " | " << ls.quality.n_points << " | " << peak_gd << " | " << peak_vp
        << " | " << A << " | " << g.high_shear_rate.n_points << " | " << B << " | "
-       << g.high_shear_fluctuation.n_points << " |\n";
+       << g.high_shear_fluctuation.n_points << " | " << D << " | " << g.fluctuation_rate.n_points
+       << " |\n";
   }
   md << "\n";
   auto joint_line = [&](const JointPowerLawFit& fit, const std::string& law,
@@ -423,6 +448,8 @@ std::string markdown_table(const StudyFit& study) {
              "gd* >= " + fmt(study.settings.high_shear_min_gamma_dot_star));
   joint_line(study.high_shear_fluctuation, "vp* = B_R vrms*^-b", "b",
              "vrms* >= " + fmt(study.settings.high_shear_min_v_rms_star));
+  joint_line(study.fluctuation_rate, "vrms* = D_R gd*^s", "s",
+             "gd* >= " + fmt(study.settings.high_shear_min_gamma_dot_star));
   if (!notes.empty()) {
     md << "\nNot fitted:\n\n";
     for (std::size_t i = 0; i < notes.size(); ++i) md << "[" << i + 1 << "] " << notes[i] << "\n";

@@ -137,6 +137,18 @@ std::vector<Measurement> measurements(const GroupFit& group, const std::vector<s
   return out;
 }
 
+// vrms* against gd*, for vrms* = D_R gd*^s.
+std::vector<Measurement> v_rms_measurements(const GroupFit& group,
+                                            const std::vector<std::int32_t>& used) {
+  std::vector<Measurement> out;
+  for (std::size_t i = 0; i < group.points.size(); ++i) {
+    if (!used[i]) continue;
+    const auto& p = group.points[i];
+    out.push_back(Measurement{p.gamma_dot_star, p.v_rms_star, p.v_rms_star_stderr, p.source});
+  }
+  return out;
+}
+
 }  // namespace
 
 StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
@@ -155,6 +167,7 @@ StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
     group.used_low_shear.assign(n, 0);
     group.used_high_shear_rate.assign(n, 0);
     group.used_high_shear_fluctuation.assign(n, 0);
+    group.used_fluctuation_rate.assign(n, 0);
 
     if (settings.c1_from_static) {
       set_c1_from_static(group);
@@ -182,6 +195,7 @@ StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
           !p.is_static() && p.gamma_dot_star >= settings.high_shear_min_gamma_dot_star;
       group.used_high_shear_fluctuation[i] =
           !p.is_static() && p.v_rms_star >= settings.high_shear_min_v_rms_star;
+      group.used_fluctuation_rate[i] = group.used_high_shear_rate[i];
     }
 
     const auto low_points = measurements(group, group.used_low_shear, false);
@@ -195,23 +209,29 @@ StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
     }
   }
 
-  std::vector<std::vector<Measurement>> rate_groups, fluctuation_groups;
+  std::vector<std::vector<Measurement>> rate_groups, fluctuation_groups, vrms_groups;
   for (const auto& group : study.groups) {
     rate_groups.push_back(measurements(group, group.used_high_shear_rate, false));
     fluctuation_groups.push_back(measurements(group, group.used_high_shear_fluctuation, true));
+    vrms_groups.push_back(v_rms_measurements(group, group.used_fluctuation_rate));
   }
   study.high_shear_rate = fit_joint_power_law(rate_groups);
   study.high_shear_fluctuation = fit_joint_power_law(fluctuation_groups);
+  study.fluctuation_rate = fit_joint_power_law(vrms_groups, "v_rms_star");
+  study.fluctuation_rate.exponent.value = -study.fluctuation_rate.exponent.value;
   for (std::size_t k = 0; k < study.groups.size(); ++k) {
     auto& group = study.groups[k];
     group.high_shear_rate = study.high_shear_rate.groups[k];
     group.high_shear_fluctuation = study.high_shear_fluctuation.groups[k];
+    group.fluctuation_rate = study.fluctuation_rate.groups[k];
     // The masks say which points entered a fit: none, where the group's fit was not made.
     if (!group.high_shear_rate.status.fitted)
       std::fill(group.used_high_shear_rate.begin(), group.used_high_shear_rate.end(), 0);
     if (!group.high_shear_fluctuation.status.fitted)
       std::fill(group.used_high_shear_fluctuation.begin(), group.used_high_shear_fluctuation.end(),
                 0);
+    if (!group.fluctuation_rate.status.fitted)
+      std::fill(group.used_fluctuation_rate.begin(), group.used_fluctuation_rate.end(), 0);
     if (!group.low_shear.status.fitted)
       std::fill(group.used_low_shear.begin(), group.used_low_shear.end(), 0);
   }

@@ -38,7 +38,8 @@ struct GroupFit {
   std::string label;
   std::vector<ShearPoint> points;  // ascending gd*
   // Per point: 1 where the point entered the fit.
-  std::vector<std::int32_t> used_low_shear, used_high_shear_rate, used_high_shear_fluctuation;
+  std::vector<std::int32_t> used_low_shear, used_high_shear_rate, used_high_shear_fluctuation,
+      used_fluctuation_rate;
 
   double c1 = 0;
   double c1_standard_error = 0;               // 0 for the default law
@@ -51,6 +52,7 @@ struct GroupFit {
   PeakFit peak;
   PowerLawGroupFit high_shear_rate;         // vp* = A_R gd*^-a
   PowerLawGroupFit high_shear_fluctuation;  // vp* = B_R vrms*^-b
+  PowerLawGroupFit fluctuation_rate;        // vrms* = D_R gd*^s
 };
 
 struct StudyFit {
@@ -58,6 +60,9 @@ struct StudyFit {
   std::vector<GroupFit> groups;  // ascending R, then d, g, e
   JointPowerLawFit high_shear_rate;
   JointPowerLawFit high_shear_fluctuation;
+  // vrms* = D_R gd*^s on the points of high_shear_rate; `exponent` holds s (the fitted
+  // power law's exponent with its sign turned: it rises).
+  JointPowerLawFit fluctuation_rate;
   std::vector<std::string> warnings;  // for stderr, one line each
   std::size_t n_shear_files = 0;
   std::size_t n_throats_files = 0;

@@ -277,6 +277,48 @@ TEST(Study, GroupsByRFitsBelowThePeakAndReportsFreeSifting) {
   EXPECT_NE(table.find("P_p = 1"), std::string::npos);
 }
 
+// The fines' fluctuation law vrms* = D_R gd*^s on the high-shear points: exact data give back
+// s (rising, so the sign is the law's, not the power-law fit's) and each D_R; the masks say
+// which points it used, and the summaries carry it.
+TEST(Study, FluctuationRateLawIsFittedWithItsOwnSign) {
+  for (double s_true : {1.0, 0.6}) {
+    auto in = small_study(false, true);
+    for (auto& p : in.shear_points) {
+      const double D = 0.2 + 0.1 * p.size_ratio;
+      p.v_rms_star = D * std::pow(p.gamma_dot_star, s_true);
+      p.v_rms_star_stderr = 0.02 * p.v_rms_star;
+    }
+    const auto study = fit_study(in, FitSettings{});
+    ASSERT_TRUE(study.fluctuation_rate.status.fitted) << study.fluctuation_rate.status.reason;
+    EXPECT_NEAR(study.fluctuation_rate.exponent.value, s_true, 1e-7);
+    EXPECT_GT(study.fluctuation_rate.exponent.standard_error, 0);
+    EXPECT_EQ(study.fluctuation_rate.quality.n_points, 9);  // gd* = 0.4, 0.8, 1.6 for 3 R
+    for (const auto& g : study.groups) {
+      ASSERT_TRUE(g.fluctuation_rate.status.fitted);
+      EXPECT_NEAR(g.fluctuation_rate.prefactor.value, 0.2 + 0.1 * g.key.size_ratio, 1e-7) << g.label;
+      int used = 0;
+      for (std::size_t i = 0; i < g.points.size(); ++i) {
+        EXPECT_EQ(g.used_fluctuation_rate[i], g.points[i].gamma_dot_star >= 0.4 ? 1 : 0);
+        used += g.used_fluctuation_rate[i];
+      }
+      EXPECT_EQ(used, 3);
+    }
+    const auto json = summary_json(study);
+    EXPECT_NE(json.find("\"s\":{\"value\":"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"D\":{\"2\":{\"value\":"), std::string::npos) << json;
+    EXPECT_NE(markdown_table(study).find("vrms* = D_R gd*^s (gd* >= 0.4): s = "), std::string::npos);
+  }
+  // A high-shear point without a usable vrms* error stops the fit with an error naming it.
+  auto in = small_study(false, true);
+  in.shear_points.back().v_rms_star_stderr = 0;
+  try {
+    fit_study(in, FitSettings{});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("v_rms_star"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Study, NoThroatsInputMeansNoLowShearFit) {
   const auto study = fit_study(small_study(false, false), FitSettings{});
   EXPECT_FALSE(study.groups[0].low_shear.status.fitted);

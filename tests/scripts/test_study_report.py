@@ -279,6 +279,9 @@ class StudyReport(unittest.TestCase):
         self.assertTrue(row[3].startswith("1.000 ±"), row[3])  # c2 = 1 recovered
         self.assertIn("free sifting", fits)  # the R = 7 low-shear fit is not made, and says why
         self.assertIn("a = 1.000 ±", fits)
+        # vrms* = D_R gd*^s comes from percola-fit's file: s = 1.5 and D_R = 1.2 exactly.
+        self.assertIn("s = 1.500 ±", fits)
+        self.assertTrue(row[-2].startswith("1.200 ±"), row[-2])
 
     def test_comparison_marks_agreement_and_disagreement(self):
         rows = comparison_rows(self.report)
