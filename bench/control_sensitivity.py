@@ -10,9 +10,15 @@ gd* = 0.03 every bed stays at the top wall's weight alone; at gd* = 1 the search
 
 - R = 8, tracer coupling, 64 active fines, 300 passes;
 - R = 3, two-way coupling, 64 active fines, 150 passes at gd* = 0.03; at gd* = 1, where the fines
-  diffuse far more than they drift (vrms*/vp* about 40) and a run of 40 s collects about 50
-  passes, independent runs of 40 s with seeds 5, 6, 7, ... combined (inverse-variance
-  weighted means; their standard errors combine as 1/sqrt(sum 1/SE^2)).
+  diffuse far more than they drift (vrms*/vp* about 40) and a run of 40 s with 64 fines collects
+  about 50 passes, independent runs of 40 s: seed 5 with 64 active fines and seed 9 with 256
+  for every control, and seed 6 with 64 for gains 0.5 and 1 (run first; the 256-fine runs
+  replaced more 64-fine ones) (the fines never meet one another, and 256 of them are 0.6 % of the bed's volume; the
+  bed's cost sets the run's, so four times the fines cost about 1.1 times as much). A cell's
+  runs are combined with weights fixed before they run, proportional to their active fines
+  (64 fines: 1): sum(w_i x_i) / sum(w_i), standard error sqrt(sum(w_i^2 SE_i^2)) / sum(w_i).
+  Weights from the runs' own standard errors, or from their durations (a run also stops at
+  its pass count), would be biased here, since both move with the run's vp*.
 
 Reported per run: vd*, vp* (band transit), vrms* of the fines and of the bed, the trapping
 time (R = 3), the control's force ratio and the CPU time; across the three gains the largest
@@ -40,7 +46,10 @@ GDSTARS = ("0.03", "1")
 CONTROLS = ("g0.5", "g1", "g2", "k15", "k150")
 GAINS = ("g0.5", "g1", "g2")
 # (tag, R, coupling, passes at gd* 0.03, passes at gd* 1, seeds at gd* 1)
-HALVES = (("r8", 8, "tracer", 300, 300, (5,)), ("r3", 3, "two-way", 150, 200, (5, 6, 7, 8)))
+# The runs at gd* = 1 as (seed, active fines); at gd* = 0.03 one run, seed 5, 64 fines.
+HALVES = (("r8", 8, "tracer", 300, 300, ((5, 64),)), ("r3", 3, "two-way", 150, 200, ((5, 64), (6, 64), (9, 256))))
+# Runs made for only some controls: (tag, seed) -> those controls.
+ONLY = {("r3", 6): ("g0.5", "g1")}
 QUANTITIES = (("v_d_star", "vd*"), ("v_p_star", "vp*"), ("v_rms_star", "vrms* fines"), ("trap_time_star", "t_trap*"))
 
 
@@ -101,14 +110,15 @@ def run_all(a):
         p0 = last_json(os.path.join(w, f"eq-g1-gd{gd}.h5.json"))["P0"]
         p0_opt = [] if gd == "0.03" else ["--P0", f"{p0:.4g}"]
         for tag, R, coupling, n03, n1, seeds in HALVES:
-            seeds = seeds if gd == "1" else (5,)
-            for seed in seeds[:a.seeds or None]:
-                for c in CONTROLS:
+            seeds = seeds if gd == "1" else ((5, 64),)
+            # The longest-lived runs first (most fines), so that a stopped table is the most even.
+            for seed, fines in sorted(seeds[:a.seeds or None], key=lambda sf: -sf[1]):
+                for c in ONLY.get((tag, seed), CONTROLS):
                     out = run_path(w, tag, c, gd, seed)
                     if os.path.exists(out + ".json"):
                         continue
                     shear_jobs.append(([os.path.join(b, "percola-shear"), "--quiet", "--in", os.path.join(w, f"eq-{c}-gd{gd}.h5"),
-                                        "--out", out, "--R", str(R), "--coupling", coupling, "--active-fines", "64",
+                                        "--out", out, "--R", str(R), "--coupling", coupling, "--active-fines", str(fines),
                                         "--passes", str(n03 if gd == "0.03" else n1), "--max-time", "40", "--seed", str(seed)]
                                        + p0_opt, out + ".json"))
     with ThreadPoolExecutor(a.jobs) as ex:
@@ -120,24 +130,30 @@ def run_path(w, tag, c, gd, seed):
 
 
 def combined_run(w, tag, c, gd, seeds):
-    """The runs of one cell (one per seed) as one summary: inverse-variance weighted means of
-    the measured quantities, passes and CPU summed, the other entries from the first run."""
-    runs = [j for j in (last_json(run_path(w, tag, c, gd, s) + ".json") for s in seeds) if j]
+    """The runs of one cell (one per seed) as one summary: means of the measured quantities
+    weighted by the runs' active fines (fixed before they run, so unbiased), passes and CPU
+    summed, the other entries from the first run."""
+    runs = []
+    for s, fines in seeds:
+        j = last_json(run_path(w, tag, c, gd, s) + ".json")
+        if j:
+            j["weight"] = fines / 64.0
+            runs.append(j)
     if len(runs) <= 1:
         return runs[0] if runs else None
     out = dict(runs[0])
     for q, se in (("v_d_star", "v_d_star_stderr"), ("v_p_star", "v_p_star_stderr"), ("v_rms_star", "v_rms_star_stderr"),
                   ("trap_time_star", "trap_time_stderr")):
-        pairs = [(j[q], j[se] / (math.sqrt(D / j["R"] / G) if q == "trap_time_star" else 1.0)) for j in runs
-                 if j.get(q) is not None and j.get(se) and (q != "trap_time_star" or j.get("trapping") == "tail beyond the cutoff")]
-        if not pairs:
+        triples = [(j[q], j[se] / (math.sqrt(D / j["R"] / G) if q == "trap_time_star" else 1.0), j["weight"]) for j in runs
+                   if j.get(q) is not None and j.get(se) and (q != "trap_time_star" or j.get("trapping") == "tail beyond the cutoff")]
+        if not triples:
             continue
-        wts = [1 / s_ ** 2 for _, s_ in pairs]
-        out[q] = sum(v * w_ for (v, _), w_ in zip(pairs, wts)) / sum(wts)
-        err = 1 / math.sqrt(sum(wts))
+        wsum = sum(w_ for _, _, w_ in triples)
+        out[q] = sum(v * w_ for v, _, w_ in triples) / wsum
+        err = math.sqrt(sum((w_ * s_) ** 2 for _, s_, w_ in triples)) / wsum
         out[se] = err * (math.sqrt(D / runs[0]["R"] / G) if q == "trap_time_star" else 1.0)
     for q in ("phi", "v_rms_bed_star", "control_force_ratio"):
-        out[q] = sum(j[q] for j in runs) / len(runs)
+        out[q] = sum(j[q] * j["weight"] for j in runs) / sum(j["weight"] for j in runs)
     out["n_passes"] = sum(j["n_passes"] for j in runs)
     out["cpu_seconds"] = sum(j.get("cpu_seconds", j.get("wall_seconds", 0)) for j in runs)
     out["seeds"] = len(runs)
@@ -180,7 +196,7 @@ def render(a):
         runs = {}
         for gd in GDSTARS:
             for c in CONTROLS:
-                j = combined_run(w, tag, c, gd, seeds if gd == "1" else (5,))
+                j = combined_run(w, tag, c, gd, seeds if gd == "1" else ((5, 64),))
                 e = last_json(os.path.join(w, f"eq-{c}-gd{gd}.h5.json"))
                 if not j or not e:
                     L.append(f"| {gd} | {control_name(c)} | - | - | - | not run | | | | | | | |")
