@@ -4,7 +4,7 @@
 # As root it runs apt-get; otherwise it prints the exact command and fails.
 set -euo pipefail
 packages=(g++ make cmake libeigen3-dev libhdf5-dev libcgal-dev libceres-dev libcli11-dev
-          libgtest-dev python3 python3-numpy python3-matplotlib python3-h5py)
+          libgtest-dev python3 python3-numpy python3-matplotlib python3-h5py python3-meshio)
 [ $# -gt 0 ] && packages=("$@")
 missing=()
 for p in "${packages[@]}"; do

@@ -131,8 +131,7 @@ int main(int argc, char** argv) {
     auto f = h5::File::create(out);
     stg.write_provenance(f, "shear");
     run->write_output(f, summary);
-    f.commit();
-    std::filesystem::remove(stg.checkpoint_path());
+    stg.finish_output(f);
     // Warnings once the output is written (an error path prints its one line only).
     if (!std::isfinite(summary.v_p))
       std::fprintf(stderr, "percola-shear: warning: no fine entered the band, v_p is undefined (NaN)\n");

@@ -25,7 +25,7 @@ std::string errno_text(int e) { return std::strerror(e); }
 
 std::string temporary_path(const std::string& path) { return path + ".tmp." + std::to_string(::getpid()); }
 
-void write_file_atomically(const std::string& path, std::string_view bytes) {
+void write_file_atomically(const std::string& path, std::string_view bytes, const std::string& fault) {
   const std::string tmp = temporary_path(path);
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (fd < 0 && errno == EEXIST) {
@@ -52,7 +52,7 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
     done += std::size_t(n);
     if (!halfway) {
       halfway = true;
-      fault_point("write");
+      fault_point((fault + "write").c_str());
     }
   }
   if (::fsync(fd) != 0) fail("fsync", errno);
@@ -66,7 +66,7 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
     ::unlink(tmp.c_str());
     throw Error("cannot rename " + tmp + " to " + path + ": " + errno_text(e));
   }
-  fault_point("renamed");
+  fault_point((fault + "renamed").c_str());
   const int dir = ::open(folder_of(path).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dir >= 0) {
     ::fsync(dir);  // best effort: some file systems refuse fsync on folders

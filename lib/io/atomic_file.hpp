@@ -13,7 +13,10 @@ namespace percola::io {
 // The temporary name of `path` for this process: "<path>.tmp.<pid>".
 std::string temporary_path(const std::string& path);
 
-void write_file_atomically(const std::string& path, std::string_view bytes);
+// `fault` names its fault points (io/fault.hpp): "<fault>write" half-way through the bytes,
+// "<fault>renamed" just after the rename; "" for the files of a stage's results, "sidecar_"
+// for their viewer sidecars, so that "write:k" and "renamed:k" count the HDF5 files alone.
+void write_file_atomically(const std::string& path, std::string_view bytes, const std::string& fault = "");
 
 // Removes every "<path>.tmp.*" left by killed runs (call under the output's lock).
 // Returns how many were removed.

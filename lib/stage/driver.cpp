@@ -22,6 +22,7 @@
 #include "io/json.hpp"
 #include "io/provenance.hpp"
 #include "io/stage.hpp"
+#include "io/xdmf.hpp"
 
 namespace percola::stage {
 namespace fs = std::filesystem;
@@ -208,7 +209,10 @@ void Stage::claim_output(const std::string& out, const std::vector<std::string>&
     ::close(fd);
   }
   if (lock_fd_ < 0) throw Error("cannot lock " + out);
-  const int removed = io::remove_orphan_temporaries(out) + io::remove_orphan_temporaries(checkpoint_path());
+  int removed = 0;
+  for (const auto& p : {out, checkpoint_path()})
+    removed += io::remove_orphan_temporaries(p) + io::remove_orphan_temporaries(io::xdmf_path(p)) +
+               io::remove_orphan_temporaries(io::fines_xdmf_path(p));
   if (removed > 0) note("removed " + std::to_string(removed) + " temporary file(s) left by an interrupted run");
 }
 
@@ -316,11 +320,28 @@ std::optional<h5::File> Stage::open_checkpoint(bool resume) const {
   return f;
 }
 
+// The old sidecar goes first, so that a kill between the two writes leaves the new file
+// with no sidecar rather than with one that describes the file it replaced.
+namespace {
+void commit_with_sidecar(h5::File& f) {
+  std::error_code ec;
+  fs::remove(io::xdmf_path(f.path()), ec);
+  fs::remove(io::fines_xdmf_path(f.path()), ec);
+  f.commit();
+  try {
+    io::write_xdmf_sidecar(f.path());
+  } catch (const Error& e) {
+    // The HDF5 file is complete; a viewer's description is not worth failing the run.
+    std::fprintf(stderr, "percola: warning: no XDMF sidecar for %s: %s\n", f.path().c_str(), e.what());
+  }
+}
+}  // namespace
+
 void Stage::write_checkpoint(const std::function<void(h5::File&)>& body) const {
   auto f = h5::File::create(checkpoint_path());
   write_provenance(f, name_ + "-checkpoint", true);
   body(f);
-  f.commit();
+  commit_with_sidecar(f);
 }
 
 void Stage::write_output(const Summary& summary, const std::function<void(h5::File&)>& body,
@@ -329,10 +350,16 @@ void Stage::write_output(const Summary& summary, const std::function<void(h5::Fi
   write_provenance(f, name_);
   body(f);
   summary.write(f);
-  f.commit();
+  finish_output(f);
+  std::cout << summary.json(leading) << std::endl;
+}
+
+void Stage::finish_output(h5::File& f) const {
+  commit_with_sidecar(f);
   std::error_code ec;
   fs::remove(checkpoint_path(), ec);
-  std::cout << summary.json(leading) << std::endl;
+  fs::remove(io::xdmf_path(checkpoint_path()), ec);
+  fs::remove(io::fines_xdmf_path(checkpoint_path()), ec);
 }
 
 void Stage::note(const std::string& text) const {

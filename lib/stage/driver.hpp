@@ -107,12 +107,16 @@ class Stage {
   // Resume-or-start: with `resume` and a checkpoint present, the checkpoint opened and
   // checked against this run (check_resume); otherwise nothing (start afresh).
   std::optional<h5::File> open_checkpoint(bool resume) const;
-  // Writes the checkpoint atomically: provenance (`<name>-checkpoint`), then `body`.
+  // Writes the checkpoint atomically: provenance (`<name>-checkpoint`), then `body`; then
+  // its XDMF sidecar (io/xdmf.hpp).
   void write_checkpoint(const std::function<void(h5::File&)>& body) const;
   // Writes the output atomically: provenance (`<name>`), `body`, the summary record; then
-  // removes the checkpoint and prints the summary's JSON line with `leading` keys first.
+  // finish_output, and prints the summary's JSON line with `leading` keys first.
   void write_output(const Summary& summary, const std::function<void(h5::File&)>& body,
                     const std::vector<std::pair<std::string, std::string>>& leading = {}) const;
+  // Commits the output file `f`, writes its XDMF sidecar where it holds particles, and
+  // removes the checkpoint with its sidecar.
+  void finish_output(h5::File& f) const;
 
   // Every option with a value, in CLI11 config syntax (replayable with --config).
   std::string config() const;

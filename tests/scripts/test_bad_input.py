@@ -265,7 +265,7 @@ def make_control_case(root, inputs, stage, extra=()):
         problems = [] if r.rc == 0 else [f"exit status {r.rc}, expected 0"]
         if not os.path.isfile(out):
             problems.append("no output file")
-        left = [n for n in os.listdir(case_dir) if n not in ("out.h5", "out.md")]
+        left = [n for n in os.listdir(case_dir) if n not in ("out.h5", "out.md", "out.xdmf", "out.fines.xdmf")]
         if left:
             problems.append(f"left behind: {left}")
         problems += snapshot_changes(before, snapshot(inputs.dir))

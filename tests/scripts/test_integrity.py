@@ -10,11 +10,12 @@ seconds, `--resume` continues from it, and a finished run removes it.
 1. Kill harness, per stage on a tiny bed with ~5 checkpoints per run: the uninterrupted run
    (with --resume, no checkpoint present) is the reference. Then for each kill point --
    step:1, step:<middle>, write:1, write:2, every renamed:k up to and including the final
-   output's, and write:<last> (the final write) -- the stage is killed there (exit -9), rerun
+   output's, and write:<last> (the final write), and sidecar_write:1 and sidecar_renamed:1
+   (the first viewer sidecar, OUT.ckpt.xdmf) -- the stage is killed there (exit -9), rerun
    with the same command (it must exit 0), and its output must equal the reference: every
    dataset bit-identical (dtype, shape, bytes) and every attribute identical except
    wall_seconds, slurm_job_id, slurm_step_id and resumed on the root and /summary. No
-   OUT.tmp.* and no OUT.ckpt.h5 may remain. A kill point that is never reached (the run
+   OUT.tmp.* and no OUT.ckpt.h5 (or its sidecar) may remain, and OUT.xdmf must exist. A kill point that is never reached (the run
    exits 0) is not counted; at least 30 must be exercised over the three stages.
 2. Resume guards: after a kill at renamed:1, resuming with a changed physics option or a
    changed input is refused (exit 1, one error line naming the option, no output, the
@@ -229,6 +230,11 @@ def kill_point(tally, stage, ref, fault, counts, required=False, expect_after_ki
         problems.append(f"temporary files remain after the resumed run: {stage.temporaries()}")
     if os.path.exists(stage.ckpt):
         problems.append("the checkpoint remains after the resumed run")
+    if os.path.isfile(stage.out) and not os.path.isfile(stage.out[:-3] + ".xdmf"):
+        problems.append("no XDMF sidecar beside the output after the resumed run")
+    left = [n for n in os.listdir(stage.dir) if ".ckpt." in n and ".tmp." not in n]
+    if left:
+        problems.append(f"checkpoint files remain after the resumed run: {left}")
     tally.record(name, problems, resumed.describe() if problems else "")
     return True
 
@@ -264,6 +270,11 @@ def kill_harness(tally, stage, ref):
     for n in sorted(set(writes)):
         kill_point(tally, stage, ref, f"write:{n}", counts, required=True,
                    expect_after_kill=after_write_kill(final=(n == commits and commits >= 2)))
+    # The viewer sidecars (their own fault points, so that write:k counts the HDF5 files):
+    # killed inside the first sidecar's write and just after its rename, then resumed.
+    kill_point(tally, stage, ref, "sidecar_write:1", counts, required=True,
+               expect_after_kill=after_write_kill(final=False))
+    kill_point(tally, stage, ref, "sidecar_renamed:1", counts, required=True)
     steps = clock_step(ref) - (clock_step(stage.input_path) if stage.input_path else 0)
     if steps > 2:
         kill_point(tally, stage, ref, f"step:{steps // 2}", counts, required=True)

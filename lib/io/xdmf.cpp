@@ -1,0 +1,113 @@
+#include "io/xdmf.hpp"
+
+#include <filesystem>
+#include <sstream>
+
+#include "io/atomic_file.hpp"
+#include "io/hdf5_file.hpp"
+
+namespace percola::io {
+
+std::string xdmf_path(const std::string& h5_path) {
+  const std::string ext = ".h5";
+  if (h5_path.size() > ext.size() && h5_path.compare(h5_path.size() - ext.size(), ext.size(), ext) == 0)
+    return h5_path.substr(0, h5_path.size() - ext.size()) + ".xdmf";
+  return h5_path + ".xdmf";
+}
+
+namespace {
+
+// XML-escaped text for an attribute value.
+std::string escaped(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string exact(double v) {
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return o.str();
+}
+
+}  // namespace
+
+std::string fines_xdmf_path(const std::string& h5_path) {
+  const std::string p = xdmf_path(h5_path);
+  return p.substr(0, p.size() - 5) + ".fines.xdmf";
+}
+
+namespace {
+
+// The points of `group` (its position, radius, kind, id, velocity and angular_velocity,
+// those that exist) as one XDMF grid in `out`.
+void write_points(const h5::File& f, const std::string& h5_path, const std::string& group,
+                  const std::string& what, const std::string& out) {
+  const auto shape = f.shape(group + "/position");
+  const std::size_t n = shape.empty() ? 0 : shape[0];
+  // The datasets are named relative to the sidecar, which sits beside the file.
+  const std::string h5 = escaped(std::filesystem::path(h5_path).filename().string());
+  auto data = [&](const std::string& dims, const char* type, int precision, const std::string& name) {
+    return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + type + "\" Precision=\"" +
+           std::to_string(precision) + "\" Format=\"HDF\">" + h5 + ":" + name + "</DataItem>";
+  };
+  const std::string N = std::to_string(n), N3 = N + " 3";
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" ?>\n"
+    << "<!-- percola: " << what << " of " << h5
+    << " as points (ParaView: open this file, then Point Gaussian with its scale array radius). "
+       "kind: 0 bed, 1 bottom wall, 2 top wall, 3 fine. SI units. -->\n";
+  // The box and the clock in a comment: XDMF readers differ on Information and Time
+  // elements (meshio refuses both in a single grid).
+  if (f.has_attr("/box", "Lx"))
+    x << "<!-- box: x in [0, " << exact(f.attr_double("/box", "Lx")) << ") and z in [0, "
+      << exact(f.attr_double("/box", "Lz")) << ") periodic; bottom plane y = "
+      << exact(f.attr_double("/box", "y_bottom")) << " m, top plane y = " << exact(f.attr_double("/box", "y_top"))
+      << " m -->\n";
+  if (f.has_attr("/clock", "time")) x << "<!-- simulated time: " << exact(f.attr_double("/clock", "time")) << " s -->\n";
+  x
+    << "<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"" << group.substr(1) << "\" GridType=\"Uniform\">\n";
+  // Polyvertex: one point per element; the connectivity 0 .. N-1 is written inline (it is
+  // no dataset of the file), which readers such as meshio need.
+  x << "   <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N << "\" NodesPerElement=\"1\">\n"
+    << "    <DataItem Dimensions=\"" << N << "\" NumberType=\"Int\" Precision=\"8\" Format=\"XML\">";
+  for (std::size_t i = 0; i < n; ++i) x << (i ? " " : "") << i;
+  x << "</DataItem>\n   </Topology>\n"
+    << "   <Geometry GeometryType=\"XYZ\">\n    " << data(N3, "Float", 8, group + "/position")
+    << "\n   </Geometry>\n";
+  auto attribute = [&](const char* name, const char* kind, const std::string& dims, const char* type,
+                       int precision, const std::string& dataset) {
+    if (!f.exists(dataset)) return;
+    x << "   <Attribute Name=\"" << name << "\" AttributeType=\"" << kind << "\" Center=\"Node\">\n    "
+      << data(dims, type, precision, dataset) << "\n   </Attribute>\n";
+  };
+  attribute("radius", "Scalar", N, "Float", 8, group + "/radius");
+  attribute("kind", "Scalar", N, "Int", 4, group + "/kind");
+  attribute("id", "Scalar", N, "UInt", 8, group + "/id");
+  attribute("velocity", "Vector", N3, "Float", 8, group + "/velocity");
+  attribute("angular_velocity", "Vector", N3, "Float", 8, group + "/angular_velocity");
+  x << "  </Grid>\n </Domain>\n</Xdmf>\n";
+  write_file_atomically(out, x.str(), "sidecar_");
+}
+
+}  // namespace
+
+std::string write_xdmf_sidecar(const std::string& h5_path) {
+  const auto f = h5::File::open(h5_path);
+  if (!f.exists("/particles/position")) return "";
+  write_points(f, h5_path, "/particles", "the particles", xdmf_path(h5_path));
+  // The tracer's fines are no particles of the bed's system: a second sidecar.
+  if (f.exists("/tracer/position")) write_points(f, h5_path, "/tracer", "the tracer fines", fines_xdmf_path(h5_path));
+  return xdmf_path(h5_path);
+}
+
+}  // namespace percola::io
