@@ -67,6 +67,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-time", so.max_time, "give up after this much simulated time (s)")->capture_default_str()->check(positive(1e6));
   app.add_option("--from-liggghts-dump", dump, "start from a LIGGGHTS text dump instead of building a bed")->check(CLI::ExistingFile);
   app.add_option("--type-kinds", type_kinds, "LIGGGHTS atom type to kind, for --from-liggghts-dump")->capture_default_str();
+  bool no_settle = false;
+  app.add_flag("--no-settle", no_settle, "with --from-liggghts-dump: write the dump's state as it is, without settling "
+               "(e.g. a dump of percola-export read back)");
   app.add_option("--checkpoint-every", checkpoint_every, "write a checkpoint OUT.ckpt.h5 every this much simulated time (s); 0: never")
       ->capture_default_str()->check(non_negative(1e6));
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists; a checkpoint made with other physics options is refused");
@@ -82,6 +85,7 @@ int main(int argc, char** argv) {
 
   return st.run([&] {
     st.claim_output(out, {dump});
+    if (no_settle && dump.empty()) throw Error("--no-settle needs --from-liggghts-dump (a built bed must settle)");
     if (dump.empty() && c.lx * c.lz * c.height > 1e6)
       throw Error("--lx x --lz x --height is " + stage::number(c.lx * c.lz * c.height) +
                   " d^3, more than this stage builds (1e6 d^3, about a million spheres)");
@@ -126,7 +130,7 @@ int main(int argc, char** argv) {
     double ke_first = 0;
     // Settling is undriven: the total energy (bed, top wall, its load) may only fall.
     InvariantGuard guard(s, {overlap_bound, true, 1e-4, 50});
-    const bool ok = settle(s, so, state, [&](const System& sys, const SettleState& ss) {
+    const bool ok = no_settle || settle(s, so, state, [&](const System& sys, const SettleState& ss) {
       if (ke_first == 0) ke_first = ss.kinetic_ratio;
       char extra[128];
       std::snprintf(extra, sizeof extra, "t=%.3fs KE/(mgd)=%.2e load=%.2f", sys.time, ss.kinetic_ratio, ss.load_ratio);

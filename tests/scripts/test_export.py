@@ -1,0 +1,110 @@
+"""percola-export (docs/model.md, "Stages and files"): one frame of a particle file as a
+LAMMPS/LIGGGHTS text dump or legacy VTK.
+
+- Round trip: a prepared bed exported as a dump and read back by percola-prepare
+  --from-liggghts-dump --no-settle gives every particle's id, kind, radius, mass and
+  position exactly (the dump carries 17 significant digits), its velocities to rounding.
+- The VTK file, read by Debian's python3-meshio, has the file's points and radii.
+- A tracer run's fines are exported with the bed, as kind 3 (LIGGGHTS type 4).
+- A file without particles is refused with one error line and no output.
+Run: `PERCOLA_BIN_DIR=build/bin /usr/bin/python3 tests/scripts/test_export.py`.
+"""
+
+import os
+import sys
+import tempfile
+import unittest
+
+import h5py
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import stage_harness  # noqa: E402
+from stage_harness import common, exe, make_inputs, require_executables, run  # noqa: E402
+
+try:
+    import meshio
+except ImportError:  # scripts/setup.sh installs python3-meshio
+    meshio = None
+
+
+def particles(path):
+    with h5py.File(path, "r") as f:
+        p = f["particles"]
+        order = np.argsort(p["id"][()])
+        return {k: p[k][()][order] for k in ("id", "kind", "radius", "mass", "position", "velocity",
+                                             "angular_velocity")}
+
+
+class Export(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        require_executables()
+        if not os.access(exe("export"), os.X_OK):
+            raise AssertionError(f"{exe('export')} is missing: build it")
+        cls.tmp = tempfile.TemporaryDirectory(prefix="percola_export_")
+        cls.dir = cls.tmp.name
+        cls.inputs, problems = make_inputs(cls.dir)
+        if problems:
+            raise AssertionError("; ".join(problems))
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def export(self, src, out, fmt):
+        r = run("export", ["--in", src, "--out", out, "--format", fmt])
+        self.assertEqual(r.rc, 0, r.describe())
+        return r
+
+    def test_dump_round_trip_is_exact(self):
+        dump = os.path.join(self.dir, "bed.dump")
+        self.export(self.inputs["bed"], dump, "lammps-dump")
+        back = os.path.join(self.dir, "back.h5")
+        r = run("prepare", ["--from-liggghts-dump", dump, "--no-settle", "--out", back] + common("prepare"))
+        self.assertEqual(r.rc, 0, r.describe())
+        a, b = particles(self.inputs["bed"]), particles(back)
+        for k in ("id", "kind", "radius", "mass", "position"):
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+        # Velocities as read; the rigid top wall's are its body's, re-formed from the
+        # particles' (a mean), which may round in the last bit.
+        for k in ("velocity", "angular_velocity"):
+            np.testing.assert_allclose(b[k], a[k], rtol=1e-15, atol=1e-18, err_msg=k)
+
+    def test_vtk_has_the_points_and_radii(self):
+        vtk = os.path.join(self.dir, "eq.vtk")
+        self.export(self.inputs["eq"], vtk, "vtk")
+        if meshio is None:
+            self.fail("python3-meshio is not installed (scripts/setup.sh installs it)")
+        m = meshio.read(vtk)
+        with h5py.File(self.inputs["eq"], "r") as f:
+            np.testing.assert_array_equal(m.points, f["particles/position"][()])
+            np.testing.assert_array_equal(m.point_data["radius"].ravel(), f["particles/radius"][()])
+            np.testing.assert_array_equal(m.point_data["kind"].ravel(), f["particles/kind"][()])
+
+    def test_tracer_fines_are_exported_as_kind_3(self):
+        shear = os.path.join(self.dir, "shear.h5")
+        r = run("shear", stage_harness.stage_args("shear", self.inputs, shear) + common("shear"))
+        self.assertEqual(r.rc, 0, r.describe())
+        dump = os.path.join(self.dir, "shear.dump")
+        self.export(shear, dump, "lammps-dump")
+        with h5py.File(shear, "r") as f:
+            n_bed, n_fines = len(f["particles/radius"]), len(f["tracer/radius"])
+        with open(dump) as f:
+            lines = f.read().splitlines()
+        atoms = lines[lines.index("ITEM: ATOMS id type radius mass x y z vx vy vz omegax omegay omegaz") + 1:]
+        types = [int(line.split()[1]) for line in atoms]
+        self.assertEqual(len(types), n_bed + n_fines)
+        self.assertEqual(types.count(4), n_fines)
+
+    def test_file_without_particles_is_refused(self):
+        out = os.path.join(self.dir, "throats.dump")
+        r = run("export", ["--in", self.inputs["throats"], "--out", out])
+        self.assertEqual(r.rc, 1, r.describe())
+        self.assertIn("no /particles", r.stderr)
+        self.assertEqual(len(r.stderr.strip().splitlines()), 1, r.stderr)
+        self.assertFalse(os.path.exists(out))
+
+
+if __name__ == "__main__":
+    unittest.main()
