@@ -549,6 +549,76 @@ def figure_profiles(study, directory):
     return f
 
 
+# ---- Fig. 6 ------------------------------------------------------------------------------
+
+
+def figure_beds(study, directory):
+    f = Figure("fig6_beds", "side views of the equilibrated beds",
+               "For each equilibrated bed (one row, ascending gd*): left, a side view (x-y) of the spheres that cut "
+               "the plane z = Lz/2, each drawn as its section by that plane, bed particles coloured by their streamwise velocity v_x / (gamma_dot h) of the final state, "
+               "wall particles grey; right, the bed's mean profile v_x(y) over its verification against the "
+               "prescribed line gamma_dot y (dashed), in the same colours, the measurement band shaded.")
+    beds = sorted(study.beds, key=lambda b: b.file.num("gamma_dot_star"))
+    n = max(1, len(beds))
+    fig, axes = plt.subplots(n, 2, figsize=(8.0, 3.1 * n + 0.8), squeeze=False, layout="constrained",
+                             gridspec_kw={"width_ratios": [1.6, 1]})
+    cmap = plt.get_cmap("coolwarm")
+    norm = plt.Normalize(0, 1)
+    for row, b in zip(axes, beds):
+        a, p = row
+        s, P = b.file, b.particles
+        gd, h = s.num("gamma_dot"), s.num("h")
+        title = f"gd* = {report.fmt(s.num('gamma_dot_star'), 3)}, P0 = {report.fmt(s.num('P0'), 4)} Pa, phi = {report.fmt(s.num('phi'), 3)}"
+        if not P or not (gd > 0 and h > 0) or not is_finite(P.get("Lz", float("nan"))):
+            no_data(a, "no particles stored")
+            f.notes.append(f"{os.path.basename(b.path)}: no particles or no shear rate")
+        else:
+            z0 = 0.5 * P["Lz"]
+            dz = P["position"][:, 2] - z0
+            dz -= P["Lz"] * np.round(dz / P["Lz"])
+            cut = np.abs(dz) < P["radius"]  # the sphere crosses the slice's mid-plane
+            sec = np.sqrt(np.maximum(P["radius"][cut] ** 2 - dz[cut] ** 2, 0.0))
+            x, y = P["position"][cut, 0] % P["Lx"], P["position"][cut, 1] - P["y_bottom"]
+            bed = P["kind"][cut] == 0 if P["kind"] is not None else np.ones(len(x), bool)
+            colours = [cmap(norm(v)) if bb else (0.6, 0.6, 0.6, 1.0)
+                       for v, bb in zip(P["velocity"][cut, 0] / (gd * h), bed)]
+            from matplotlib.collections import PatchCollection
+            from matplotlib.patches import Circle
+            a.add_collection(PatchCollection([Circle((xi, yi), ri) for xi, yi, ri in zip(x, y, sec)],
+                                             facecolor=colours, edgecolor="0.2", linewidth=0.2))
+            a.set_xlim(0, P["Lx"])
+            a.set_ylim(-float(P["radius"].max()), h + float(P["radius"].max()))
+            a.set_aspect("equal")
+            a.set_xlabel("x (m)")
+            a.set_ylabel("y (m)")
+        a.set_title(title, fontsize=8.5, loc="left")
+        y, vx, phi = b.profiles.get("y"), b.profiles.get("vx"), b.profiles.get("phi")
+        if y is not None and vx is not None and gd > 0 and h > 0:
+            keep = np.ones(len(y), bool) if phi is None else np.asarray(phi) > 0.05
+            u = np.asarray(vx)[keep] / (gd * h)
+            p.scatter(u, np.asarray(y)[keep] / h, c=cmap(norm(u)), s=14, edgecolor="0.2", linewidth=0.3, zorder=3)
+            p.plot([0, 1], [0, 1], color="black", lw=1, ls="--")
+            lo, hi = s.num("band_low"), s.num("band_high")
+            if is_finite(lo) and is_finite(hi):
+                p.axhspan(lo, hi, color="0.9", zorder=0)
+        else:
+            no_data(p, "no profile")
+        p.set_xlim(-0.05, 1.05)
+        p.set_ylim(0, 1)
+        p.set_xlabel(r"$v_x / (\dot\gamma h)$")
+        p.set_ylabel(r"$y / h$")
+        p.grid(True, alpha=0.3)
+    if not beds:
+        no_data(axes[0][0], "no equilibrated bed")
+        no_data(axes[0][1], "")
+        f.notes.append("no equilibrated bed among the inputs")
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes, location="bottom", shrink=0.6, aspect=40,
+                 label=r"$v_x / (\dot\gamma h)$ of the bed particles (walls grey)")
+    add_notes(fig, f.notes)
+    save(fig, directory, f.name)
+    return f
+
+
 # ---- command line ------------------------------------------------------------------------------
 
 
@@ -571,7 +641,7 @@ def parse_args(argv):
                     "vp* = -v_p/sqrt(g d), vrms* = v_rms/sqrt(g d). A named file that does not exist is left out "
                     "and listed in the report; a file that cannot be read is an error.",
         epilog="Writes into --study-dir: fig1_vp_vs_gd, fig2_universal, fig3_high_shear, "
-               "fig4_trapping_time and fig5_velocity_profiles (each .png and .pdf) and report.md, each under a temporary name and then "
+               "fig4_trapping_time, fig5_velocity_profiles and fig6_beds (each .png and .pdf) and report.md, each under a temporary name and then "
                "renamed. Exit status 0, or 1 with one line 'figures.py: error: ...' on stderr.")
     p.add_argument("--study-dir", required=True, help="study folder (results/<study>); the outputs go here")
     p.add_argument("--study-name", help="name shown in titles and the report (default: the folder's name)")
@@ -595,7 +665,7 @@ def main(argv=None):
             print(f"{PROG}: warning: {role} file {path} does not exist; left out", file=sys.stderr)
         figures = [figure_vp_gd(study, directory), figure_universal(study, directory),
                    figure_high_shear(study, directory), figure_trapping(study, directory),
-                   figure_profiles(study, directory)]
+                   figure_profiles(study, directory), figure_beds(study, directory)]
         text, _ = report.build_report(study, figures)
         write_atomic(os.path.join(directory, "report.md"), text)
     except InputError as e:

@@ -367,10 +367,26 @@ class Bed:
     file: StageFile
     history: dict = field(default_factory=dict)
     profiles: dict = field(default_factory=dict)
+    # The final state's particles (position and velocity N x 3, radius, kind) and the box
+    # (Lx, Lz, y_bottom, y_top); empty where the file holds none.
+    particles: dict = field(default_factory=dict)
 
     @property
     def path(self):
         return self.file.path
+
+
+def read_particles(f):
+    """/particles (position, velocity: N x 3; radius, kind) and the /box attributes, or {}."""
+    if "particles/position" not in f or "particles/velocity" not in f or "particles/radius" not in f:
+        return {}
+    out = {"position": np.asarray(f["particles/position"][()], float).reshape(-1, 3),
+           "velocity": np.asarray(f["particles/velocity"][()], float).reshape(-1, 3),
+           "radius": np.asarray(f["particles/radius"][()], float).ravel(),
+           "kind": np.asarray(f["particles/kind"][()]).ravel() if "particles/kind" in f else None}
+    box = attributes(f["box"]) if "box" in f else {}
+    out.update({k: as_float(box.get(k)) for k in ("Lx", "Lz", "y_bottom", "y_top")})
+    return out
 
 
 def read_equilibrate(path):
@@ -378,8 +394,9 @@ def read_equilibrate(path):
         sf = read_stage_file(f, path, "equilibrate")
         history = {k: read_dataset(f, "history/" + k) for k in ("time", "h", "phi", "P0")}
         profiles = {k: read_dataset(f, "profiles/" + k) for k in ("y", "phi", "vx", "vx_affine")}
+        particles = read_particles(f)
     return Bed(sf, {k: v for k, v in history.items() if v is not None},
-               {k: v for k, v in profiles.items() if v is not None})
+               {k: v for k, v in profiles.items() if v is not None}, particles)
 
 
 # ---- fit -------------------------------------------------------------------------------------
