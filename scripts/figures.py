@@ -21,6 +21,8 @@ import textwrap
 from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# The reader of percola's files: python/percola (installable, or used in place).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
 
 import matplotlib  # noqa: E402
 
@@ -29,9 +31,9 @@ if "MPLBACKEND" not in os.environ:
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import percola_h5  # noqa: E402
 import report  # noqa: E402
-from percola_h5 import InputError, as_float, is_finite, number  # noqa: E402
+from percola import h5 as percola_h5  # noqa: E402
+from percola.h5 import InputError, as_float, is_finite, number  # noqa: E402
 
 PROG = "figures.py"
 MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p"]

@@ -2,7 +2,7 @@
 the comparison with the published numbers (docs/model.md, section Published results).
 
 Used by scripts/figures.py, which writes the figures and then this report; everything
-here reads the Study that scripts/percola_h5.py loaded from the HDF5 files.
+here reads the Study that python/percola/h5.py loaded from the HDF5 files.
 
 The comparison rule: a published number agrees when |this study - published| <= 2 sigma,
 sigma^2 = sigma_study^2 + sigma_published^2. sigma_study is the larger of the unscaled and
@@ -14,11 +14,14 @@ exact laws (exponents a = b = 1).
 
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from percola_h5 import NAN, as_float, is_finite, number, same_value
+# The reader of percola's files: python/percola (installable, or used in place).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
+from percola.h5 import NAN, as_float, is_finite, number, same_value  # noqa: E402
 
 AGREES, DISAGREES = "agrees", "disagrees"
 

@@ -1,4 +1,5 @@
-"""Reading the percola stage outputs (docs/model.md, section Stages and files) for the study figures and report.
+"""Reading the percola stage outputs (docs/model.md, section Stages and files): the readers behind
+percola.open_run and the study figures and report (scripts/figures.py, scripts/report.py).
 
 Only the HDF5 files are read: the root attributes every stage writes (`stage`,
 `format_version`, `percola_version`, `config`), the `/summary` attributes, and the few
