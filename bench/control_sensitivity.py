@@ -187,7 +187,10 @@ def render(a):
          "equilibrated at each gd* by `percola-equilibrate` (its own P0 search, 3 strains of verification), then "
          "every control sheared at the gain-1 bed's P0 at that gd*. Standard errors: the stage's 20-batch "
          "jackknife over passes (vd*, vp*, vrms*) and the tail estimate's error (t_trap*, in units of the fine's "
-         "sqrt(d_f/g)). CPU: user + system seconds of the shear run on one core.\n"]
+         "sqrt(d_f/g)). R = 3 at gd* = 1: independent 40 s runs (seed 5 with 64 active fines and seed 9 with 256 "
+         "for every control, seed 6 with 64 for gains 0.5 and 1), combined with weights proportional to their "
+         "active fines, fixed before the runs (a run's own standard error moves with its vp* and would bias a "
+         "weighted mean). CPU: user + system seconds of the shear run on one core.\n"]
     total = 0.0
     for tag, R, coupling, _, _, seeds in HALVES:
         L.append(f"## R = {R}, {coupling}\n")
