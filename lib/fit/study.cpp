@@ -125,26 +125,15 @@ void set_passing_probability(GroupFit& group, const std::vector<PassingProbabili
   if (chosen.size() == 1 && !note.empty()) group.passing_probability_source += " (another d)";
 }
 
+// The used points of a group as (x, y, y's standard error), each a field of ShearPoint.
+using Field = double ShearPoint::*;
 std::vector<Measurement> measurements(const GroupFit& group, const std::vector<std::int32_t>& used,
-                                      bool against_v_rms) {
+                                      Field x, Field y, Field y_stderr) {
   std::vector<Measurement> out;
   for (std::size_t i = 0; i < group.points.size(); ++i) {
     if (!used[i]) continue;
     const auto& p = group.points[i];
-    out.push_back(Measurement{against_v_rms ? p.v_rms_star : p.gamma_dot_star, p.v_p_star,
-                              p.v_p_star_stderr, p.source});
-  }
-  return out;
-}
-
-// vrms* against gd*, for vrms* = D_R gd*^s.
-std::vector<Measurement> v_rms_measurements(const GroupFit& group,
-                                            const std::vector<std::int32_t>& used) {
-  std::vector<Measurement> out;
-  for (std::size_t i = 0; i < group.points.size(); ++i) {
-    if (!used[i]) continue;
-    const auto& p = group.points[i];
-    out.push_back(Measurement{p.gamma_dot_star, p.v_rms_star, p.v_rms_star_stderr, p.source});
+    out.push_back(Measurement{p.*x, p.*y, p.*y_stderr, p.source});
   }
   return out;
 }
@@ -198,7 +187,8 @@ StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
       group.used_fluctuation_rate[i] = group.used_high_shear_rate[i];
     }
 
-    const auto low_points = measurements(group, group.used_low_shear, false);
+    const auto low_points = measurements(group, group.used_low_shear, &ShearPoint::gamma_dot_star, &ShearPoint::v_p_star,
+                                         &ShearPoint::v_p_star_stderr);
     if (!group.passing_probability) {
       group.low_shear.c1 = group.c1;
       group.low_shear.quality.n_points = static_cast<int>(low_points.size());
@@ -211,9 +201,13 @@ StudyFit fit_study(const FitInputs& inputs, const FitSettings& settings) {
 
   std::vector<std::vector<Measurement>> rate_groups, fluctuation_groups, vrms_groups;
   for (const auto& group : study.groups) {
-    rate_groups.push_back(measurements(group, group.used_high_shear_rate, false));
-    fluctuation_groups.push_back(measurements(group, group.used_high_shear_fluctuation, true));
-    vrms_groups.push_back(v_rms_measurements(group, group.used_fluctuation_rate));
+    rate_groups.push_back(measurements(group, group.used_high_shear_rate, &ShearPoint::gamma_dot_star,
+                                       &ShearPoint::v_p_star, &ShearPoint::v_p_star_stderr));
+    fluctuation_groups.push_back(measurements(group, group.used_high_shear_fluctuation, &ShearPoint::v_rms_star,
+                                              &ShearPoint::v_p_star, &ShearPoint::v_p_star_stderr));
+    // vrms* = D_R gd*^s
+    vrms_groups.push_back(measurements(group, group.used_fluctuation_rate, &ShearPoint::gamma_dot_star,
+                                       &ShearPoint::v_rms_star, &ShearPoint::v_rms_star_stderr));
   }
   study.high_shear_rate = fit_joint_power_law(rate_groups);
   study.high_shear_fluctuation = fit_joint_power_law(fluctuation_groups);

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "io/format.hpp"
 #include "io/hdf5_file.hpp"
 
 namespace percola::io {
@@ -54,16 +55,6 @@ ParticleFrame read_particle_frame(const std::string& h5_path) {
   return p;
 }
 
-namespace {
-
-std::string g17(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
-}  // namespace
-
 std::string lammps_dump(const ParticleFrame& f) {
   const std::size_t n = f.size();
   // The y bounds hold every particle: from the lowest to the highest sphere surface.
@@ -74,12 +65,12 @@ std::string lammps_dump(const ParticleFrame& f) {
   }
   std::ostringstream o;
   o << "ITEM: TIMESTEP\n" << f.step << "\nITEM: NUMBER OF ATOMS\n" << n << "\n"
-    << "ITEM: BOX BOUNDS pp ff pp\n0 " << g17(f.Lx) << "\n" << g17(lo) << " " << g17(hi) << "\n0 " << g17(f.Lz) << "\n"
+    << "ITEM: BOX BOUNDS pp ff pp\n0 " << exact(f.Lx) << "\n" << exact(lo) << " " << exact(hi) << "\n0 " << exact(f.Lz) << "\n"
     << "ITEM: ATOMS id type radius mass x y z vx vy vz omegax omegay omegaz\n";
   for (std::size_t i = 0; i < n; ++i) {
-    o << f.id[i] << " " << f.kind[i] + 1 << " " << g17(f.radius[i]) << " " << g17(f.mass[i]);
+    o << f.id[i] << " " << f.kind[i] + 1 << " " << exact(f.radius[i]) << " " << exact(f.mass[i]);
     for (const auto* a : {&f.position, &f.velocity, &f.angular_velocity})
-      for (int c = 0; c < 3; ++c) o << " " << g17((*a)[3 * i + c]);
+      for (int c = 0; c < 3; ++c) o << " " << exact((*a)[3 * i + c]);
     o << "\n";
   }
   return o.str();
@@ -92,7 +83,7 @@ std::string legacy_vtk(const ParticleFrame& f, const std::string& title) {
   std::replace(t.begin(), t.end(), '\n', ' ');
   o << "# vtk DataFile Version 3.0\n" << t.substr(0, 255) << "\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS " << n << " double\n";
   for (std::size_t i = 0; i < n; ++i)
-    o << g17(f.position[3 * i]) << " " << g17(f.position[3 * i + 1]) << " " << g17(f.position[3 * i + 2]) << "\n";
+    o << exact(f.position[3 * i]) << " " << exact(f.position[3 * i + 1]) << " " << exact(f.position[3 * i + 2]) << "\n";
   o << "CELLS " << n << " " << 2 * n << "\n";
   for (std::size_t i = 0; i < n; ++i) o << "1 " << i << "\n";
   o << "CELL_TYPES " << n << "\n";  // 1: VTK_VERTEX
@@ -102,13 +93,13 @@ std::string legacy_vtk(const ParticleFrame& f, const std::string& title) {
     o << "SCALARS " << name << " " << type << " 1\nLOOKUP_TABLE default\n";
     for (std::size_t i = 0; i < n; ++i) o << value(i) << "\n";
   };
-  scalars("radius", "double", [&](std::size_t i) { return g17(f.radius[i]); });
-  scalars("mass", "double", [&](std::size_t i) { return g17(f.mass[i]); });
+  scalars("radius", "double", [&](std::size_t i) { return exact(f.radius[i]); });
+  scalars("mass", "double", [&](std::size_t i) { return exact(f.mass[i]); });
   scalars("kind", "int", [&](std::size_t i) { return std::to_string(f.kind[i]); });
   scalars("id", "long", [&](std::size_t i) { return std::to_string(f.id[i]); });
   auto vectors = [&](const char* name, const std::vector<double>& a) {
     o << "VECTORS " << name << " double\n";
-    for (std::size_t i = 0; i < n; ++i) o << g17(a[3 * i]) << " " << g17(a[3 * i + 1]) << " " << g17(a[3 * i + 2]) << "\n";
+    for (std::size_t i = 0; i < n; ++i) o << exact(a[3 * i]) << " " << exact(a[3 * i + 1]) << " " << exact(a[3 * i + 2]) << "\n";
   };
   vectors("velocity", f.velocity);
   vectors("angular_velocity", f.angular_velocity);

@@ -12,4 +12,12 @@ inline std::string number(double v) {
   return buf;
 }
 
+// 17 significant digits: reading the text back gives the same double (files for other
+// programs: XDMF, LAMMPS dumps, VTK).
+inline std::string exact(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
 }  // namespace percola::io

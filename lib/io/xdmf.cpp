@@ -3,7 +3,7 @@
 #include <filesystem>
 #include <sstream>
 
-#include "io/atomic_file.hpp"
+#include "io/format.hpp"
 #include "io/hdf5_file.hpp"
 
 namespace percola::io {
@@ -32,13 +32,6 @@ std::string escaped(const std::string& s) {
   return out;
 }
 
-std::string exact(double v) {
-  std::ostringstream o;
-  o.precision(17);
-  o << v;
-  return o.str();
-}
-
 }  // namespace
 
 std::string fines_xdmf_path(const std::string& h5_path) {
@@ -49,9 +42,9 @@ std::string fines_xdmf_path(const std::string& h5_path) {
 namespace {
 
 // The points of `group` (its position, radius, kind, id, velocity and angular_velocity,
-// those that exist) as one XDMF grid in `out`.
-void write_points(const h5::File& f, const std::string& h5_path, const std::string& group,
-                  const std::string& what, const std::string& out) {
+// those that exist) as one XDMF grid.
+std::string points_text(const h5::File& f, const std::string& group, const std::string& what) {
+  const std::string& h5_path = f.path();
   const auto shape = f.shape(group + "/position");
   const std::size_t n = shape.empty() ? 0 : shape[0];
   // The datasets are named relative to the sidecar, which sits beside the file.
@@ -96,18 +89,19 @@ void write_points(const h5::File& f, const std::string& h5_path, const std::stri
   attribute("velocity", "Vector", N3, "Float", 8, group + "/velocity");
   attribute("angular_velocity", "Vector", N3, "Float", 8, group + "/angular_velocity");
   x << "  </Grid>\n </Domain>\n</Xdmf>\n";
-  write_file_atomically(out, x.str(), "sidecar_");
+  return x.str();
 }
 
 }  // namespace
 
-std::string write_xdmf_sidecar(const std::string& h5_path) {
-  const auto f = h5::File::open(h5_path);
-  if (!f.exists("/particles/position")) return "";
-  write_points(f, h5_path, "/particles", "the particles", xdmf_path(h5_path));
+std::vector<std::pair<std::string, std::string>> xdmf_sidecars(const h5::File& f) {
+  std::vector<std::pair<std::string, std::string>> out;
+  if (!f.exists("/particles/position")) return out;
+  out.emplace_back(xdmf_path(f.path()), points_text(f, "/particles", "the particles"));
   // The tracer's fines are no particles of the bed's system: a second sidecar.
-  if (f.exists("/tracer/position")) write_points(f, h5_path, "/tracer", "the tracer fines", fines_xdmf_path(h5_path));
-  return xdmf_path(h5_path);
+  if (f.exists("/tracer/position"))
+    out.emplace_back(fines_xdmf_path(f.path()), points_text(f, "/tracer", "the tracer fines"));
+  return out;
 }
 
 }  // namespace percola::io

@@ -3,8 +3,12 @@
 // OUT.xdmf beside OUT.h5, an XML description of /particles as points with their radius,
 // kind, id, velocity and angular velocity, and of the box, that points into the HDF5
 // datasets by name instead of copying them. ParaView opens the .xdmf directly (Point
-// Gaussian, scaled by radius, shows the spheres). Written atomically (io/atomic_file.hpp).
+// Gaussian, scaled by radius, shows the spheres).
 #include <string>
+#include <utility>
+#include <vector>
+
+#include "io/hdf5_file.hpp"
 
 namespace percola::io {
 
@@ -16,9 +20,9 @@ std::string xdmf_path(const std::string& h5_path);
 // the bed's system, in a second sidecar.
 std::string fines_xdmf_path(const std::string& h5_path);
 
-// Writes the sidecar of the committed file `h5_path` (and the fines' sidecar where it has
-// /tracer) and returns its path, or returns an empty string (and writes nothing) when the
-// file has no /particles/position.
-std::string write_xdmf_sidecar(const std::string& h5_path);
+// The sidecars of `f` (open, before or after its commit; named after f.path()) as (path,
+// XML text): the particles', and the fines' where the file has /tracer; none when it has no
+// /particles/position. The caller writes them (atomically) once the file is committed.
+std::vector<std::pair<std::string, std::string>> xdmf_sidecars(const h5::File& f);
 
 }  // namespace percola::io

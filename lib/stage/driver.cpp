@@ -323,16 +323,26 @@ std::optional<h5::File> Stage::open_checkpoint(bool resume) const {
 // The old sidecar goes first, so that a kill between the two writes leaves the new file
 // with no sidecar rather than with one that describes the file it replaced.
 namespace {
+// The sidecars' texts come from the file while it is still open (no re-reading after the
+// commit); a sidecar that cannot be made or written is a warning: the HDF5 file is
+// complete, and a viewer's description is not worth failing the run.
 void commit_with_sidecar(h5::File& f) {
+  std::vector<std::pair<std::string, std::string>> sidecars;
+  try {
+    sidecars = io::xdmf_sidecars(f);
+  } catch (const Error& e) {
+    std::fprintf(stderr, "percola: warning: no XDMF sidecar for %s: %s\n", f.path().c_str(), e.what());
+  }
   std::error_code ec;
   fs::remove(io::xdmf_path(f.path()), ec);
   fs::remove(io::fines_xdmf_path(f.path()), ec);
   f.commit();
-  try {
-    io::write_xdmf_sidecar(f.path());
-  } catch (const Error& e) {
-    // The HDF5 file is complete; a viewer's description is not worth failing the run.
-    std::fprintf(stderr, "percola: warning: no XDMF sidecar for %s: %s\n", f.path().c_str(), e.what());
+  for (const auto& [path, text] : sidecars) {
+    try {
+      io::write_file_atomically(path, text, "sidecar_");
+    } catch (const Error& e) {
+      std::fprintf(stderr, "percola: warning: no XDMF sidecar %s: %s\n", path.c_str(), e.what());
+    }
   }
 }
 }  // namespace

@@ -229,6 +229,19 @@ def make_inputs(folder, runner=run):
     return p, problems
 
 
+def make_tracer_run(folder, extra=()):
+    """make_inputs in `folder`, then the tiny tracer shear run of its eq.h5 as shear.h5 (with
+    `extra` options). Returns (inputs, shear path); a failed step raises AssertionError."""
+    inputs, problems = make_inputs(folder)
+    if problems:
+        raise AssertionError("; ".join(problems))
+    shear = os.path.join(folder, "shear.h5")
+    r = run("shear", stage_args("shear", inputs, shear) + common("shear") + list(extra))
+    if r.rc != 0:
+        raise AssertionError(r.describe())
+    return inputs, shear
+
+
 def stage_args(stage, inputs, out):
     """The tiny run of `stage` on make_inputs' files `inputs`, writing `out` (no --quiet, --threads)."""
     if stage == "prepare":

@@ -19,8 +19,7 @@ import h5py
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import stage_harness  # noqa: E402
-from stage_harness import common, exe, make_inputs, require_executables, run  # noqa: E402
+from stage_harness import common, exe, make_tracer_run, require_executables, run  # noqa: E402
 
 try:
     import meshio
@@ -44,9 +43,7 @@ class Export(unittest.TestCase):
             raise AssertionError(f"{exe('export')} is missing: build it")
         cls.tmp = tempfile.TemporaryDirectory(prefix="percola_export_")
         cls.dir = cls.tmp.name
-        cls.inputs, problems = make_inputs(cls.dir)
-        if problems:
-            raise AssertionError("; ".join(problems))
+        cls.inputs, cls.shear = make_tracer_run(cls.dir)
 
     @classmethod
     def tearDownClass(cls):
@@ -83,9 +80,7 @@ class Export(unittest.TestCase):
             np.testing.assert_array_equal(m.point_data["kind"].ravel(), f["particles/kind"][()])
 
     def test_tracer_fines_are_exported_as_kind_3(self):
-        shear = os.path.join(self.dir, "shear.h5")
-        r = run("shear", stage_harness.stage_args("shear", self.inputs, shear) + common("shear"))
-        self.assertEqual(r.rc, 0, r.describe())
+        shear = self.shear
         dump = os.path.join(self.dir, "shear.dump")
         self.export(shear, dump, "lammps-dump")
         with h5py.File(shear, "r") as f:

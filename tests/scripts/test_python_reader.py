@@ -17,8 +17,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "python"))
 import percola  # noqa: E402
-import stage_harness  # noqa: E402
-from stage_harness import common, make_inputs, require_executables, run  # noqa: E402
+from stage_harness import make_tracer_run, require_executables  # noqa: E402
 
 
 class Reader(unittest.TestCase):
@@ -27,13 +26,7 @@ class Reader(unittest.TestCase):
         require_executables()
         cls.tmp = tempfile.TemporaryDirectory(prefix="percola_reader_")
         cls.dir = cls.tmp.name
-        cls.inputs, problems = make_inputs(cls.dir)
-        if problems:
-            raise AssertionError("; ".join(problems))
-        cls.shear = os.path.join(cls.dir, "shear.h5")
-        r = run("shear", stage_harness.stage_args("shear", cls.inputs, cls.shear) + common("shear"))
-        if r.rc != 0:
-            raise AssertionError(r.describe())
+        cls.inputs, cls.shear = make_tracer_run(cls.dir)
 
     @classmethod
     def tearDownClass(cls):

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import stage_harness  # noqa: E402
-from stage_harness import common, make_inputs, require_executables, run  # noqa: E402
+from stage_harness import make_tracer_run, require_executables  # noqa: E402
 
 try:
     import meshio
@@ -35,14 +35,7 @@ class Sidecars(unittest.TestCase):
         require_executables()
         cls.tmp = tempfile.TemporaryDirectory(prefix="percola_xdmf_")
         cls.dir = cls.tmp.name
-        cls.inputs, problems = make_inputs(cls.dir)
-        if problems:
-            raise AssertionError("; ".join(problems))
-        cls.shear = os.path.join(cls.dir, "shear.h5")
-        r = run("shear", stage_harness.stage_args("shear", cls.inputs, cls.shear) + common("shear")
-                + ["--checkpoint-every", stage_harness.CHECKPOINTS["shear"]])
-        if r.rc != 0:
-            raise AssertionError(r.describe())
+        cls.inputs, cls.shear = make_tracer_run(cls.dir, ["--checkpoint-every", stage_harness.CHECKPOINTS["shear"]])
 
     @classmethod
     def tearDownClass(cls):
