@@ -7,6 +7,8 @@ Writes into the study folder (each file under a temporary name, then renamed):
   fig3_high_shear.{png,pdf}      (a) vp*-gd*, (b) vrms*-gd* with the bed, (c) vp*-vrms* (Fig. 3)
   fig4_trapping_time.{png,pdf}   trapping time (survival tail) against gd* with a 1/gd* guide
   fig5_velocity_profiles.{png,pdf}  each equilibrated bed's mean streamwise profile against the target
+  fig6_beds.{png,pdf}            side views of the equilibrated beds with their profiles
+  fig7_trajectories.{png,pdf}    fine trajectories (depth against time, x-y paths) per class of shear runs
   report.md                      parameters, runs, fits, comparison with the published numbers
 
 Run with Debian's Python (/usr/bin/python3: matplotlib, h5py, numpy). Exit status 0, or 1
@@ -33,6 +35,7 @@ import numpy as np  # noqa: E402
 
 import report  # noqa: E402
 from percola import h5 as percola_h5  # noqa: E402
+from percola import open_run as percola_open_run  # noqa: E402
 from percola.h5 import InputError, as_float, is_finite, number  # noqa: E402
 
 PROG = "figures.py"
@@ -621,6 +624,105 @@ def figure_beds(study, directory):
     return f
 
 
+# ---- Fig. 7 ------------------------------------------------------------------------------
+
+TRAJECTORY_FINES = 3  # fines drawn per run
+
+
+def trajectory_run(group):
+    """The group's sheared run at its middle gd* among those with a trajectory, or None."""
+    with_frames = []
+    for r in group.sheared:
+        run = percola_open_run(r.path)
+        if run.trajectory and run.trajectory.get("frames", 0) > 1:
+            with_frames.append((r, run))
+    return with_frames[len(with_frames) // 2] if with_frames else None
+
+
+def first_passes(t, d, Lx):
+    """For slots 0 .. TRAJECTORY_FINES-1: the frames of the pass each held at the first frame, as
+    (time since that pass's first frame, depth below its first height, x, y) arrays, split into
+    segments where x wraps around the periodic box."""
+    out = []
+    time, pos, passes = t["time"], t["fine_position"], t["fine_pass"]
+    for k in range(min(TRAJECTORY_FINES, pos.shape[1])):
+        same = passes[:, k] == passes[0, k]
+        n = len(same) if same.all() else int(np.argmin(same))
+        if n < 2:
+            continue
+        x, y = pos[:n, k, 0] % Lx, pos[:n, k, 1]
+        out.append((k, time[:n] - time[0], (y[0] - y) / d, x, y))
+    return out
+
+
+def figure_trajectories(study, directory):
+    f = Figure("fig7_trajectories", "fine trajectories",
+               f"For each class of shear runs (one row per R; its run at the middle gd* of those that record a "
+               f"trajectory, percola-shear --trajectory-every): left, the depth below the insertion height, in d, of "
+               f"the first {TRAJECTORY_FINES} fines' first passes against t* = t sqrt(g/d), the measurement band "
+               f"shaded; right, their paths in the x-y plane over the spheres of the run's final state that cut the "
+               f"plane z of the first fine's insertion (sections, grey), x wrapped into the periodic box.")
+    rows = []
+    for g in study.groups:
+        picked = trajectory_run(g)
+        if picked is None:
+            f.notes.append(f"{g.display(unicode=False)}: no shear run with a trajectory")
+        else:
+            rows.append((g, *picked))
+    n = max(1, len(rows))
+    fig, axes = plt.subplots(n, 2, figsize=(8.0, 3.0 * n + 0.4), squeeze=False, layout="constrained",
+                             gridspec_kw={"width_ratios": [1, 1.4]})
+    colours = plt.get_cmap("tab10")
+    for (a, p), (g, r, run) in zip(axes, rows):
+        t, P = run.trajectory, run.particles
+        d, gval = r.file.num("d"), r.file.num("g")
+        scale = math.sqrt(gval / d)
+        h = P["y_top"] - P["y_bottom"]
+        passes = first_passes(t, d, P["Lx"])
+        for k, tt, depth, x, y in passes:
+            a.plot(tt * scale, depth, lw=1.1, color=colours(k), label=f"fine {k}")
+            breaks = np.flatnonzero(np.abs(np.diff(x)) > 0.5 * P["Lx"]) + 1
+            for seg_x, seg_y in zip(np.split(x, breaks), np.split(y - P["y_bottom"], breaks)):
+                p.plot(seg_x, seg_y, lw=1.0, color=colours(k))
+            p.plot(x[:1], y[:1] - P["y_bottom"], "o", ms=4, color=colours(k))
+        lo, hi = as_float(run.config.get("band-low")), as_float(run.config.get("band-high"))
+        if passes and is_finite(lo) and is_finite(hi):
+            y0 = passes[0][4][0] - P["y_bottom"]
+            a.axhspan((y0 - hi * h) / d, (y0 - lo * h) / d, color="0.9", zorder=0)
+        a.invert_yaxis()
+        a.set_xlabel(r"$t\sqrt{g/d}$ since insertion")
+        a.set_ylabel("depth below insertion / d")
+        a.set_title(f"{g.display(unicode=False)}, gd* = {report.fmt(r.gamma_dot_star, 3)}, {r.coupling}",
+                    fontsize=8.5, loc="left")
+        a.grid(True, alpha=0.3)
+        if passes:
+            legend(a, fontsize=7, loc="lower left")
+            z0 = t["fine_position"][0, 0, 2]
+            dz = P["position"][:, 2] - z0
+            dz -= P["Lz"] * np.round(dz / P["Lz"])
+            cut = np.abs(dz) < P["radius"]
+            sec = np.sqrt(np.maximum(P["radius"][cut] ** 2 - dz[cut] ** 2, 0.0))
+            from matplotlib.collections import PatchCollection
+            from matplotlib.patches import Circle
+            p.add_collection(PatchCollection(
+                [Circle((xi % P["Lx"], yi - P["y_bottom"]), ri) for xi, yi, ri in
+                 zip(P["position"][cut, 0], P["position"][cut, 1], sec)],
+                facecolor="0.85", edgecolor="0.5", linewidth=0.2, zorder=0))
+        else:
+            no_data(a, "no pass of two frames")
+        p.set_xlim(0, P["Lx"])
+        p.set_ylim(-float(P["radius"].max()), h + float(P["radius"].max()))
+        p.set_aspect("equal")
+        p.set_xlabel("x (m)")
+        p.set_ylabel("y above the bottom plane (m)")
+    if not rows:
+        no_data(axes[0][0], "no shear run with a trajectory")
+        no_data(axes[0][1], "")
+    add_notes(fig, f.notes)
+    save(fig, directory, f.name)
+    return f
+
+
 # ---- command line ------------------------------------------------------------------------------
 
 
@@ -643,7 +745,7 @@ def parse_args(argv):
                     "vp* = -v_p/sqrt(g d), vrms* = v_rms/sqrt(g d). A named file that does not exist is left out "
                     "and listed in the report; a file that cannot be read is an error.",
         epilog="Writes into --study-dir: fig1_vp_vs_gd, fig2_universal, fig3_high_shear, "
-               "fig4_trapping_time, fig5_velocity_profiles and fig6_beds (each .png and .pdf) and report.md, each under a temporary name and then "
+               "fig4_trapping_time, fig5_velocity_profiles, fig6_beds and fig7_trajectories (each .png and .pdf) and report.md, each under a temporary name and then "
                "renamed. Exit status 0, or 1 with one line 'figures.py: error: ...' on stderr.")
     p.add_argument("--study-dir", required=True, help="study folder (results/<study>); the outputs go here")
     p.add_argument("--study-name", help="name shown in titles and the report (default: the folder's name)")
@@ -667,7 +769,8 @@ def main(argv=None):
             print(f"{PROG}: warning: {role} file {path} does not exist; left out", file=sys.stderr)
         figures = [figure_vp_gd(study, directory), figure_universal(study, directory),
                    figure_high_shear(study, directory), figure_trapping(study, directory),
-                   figure_profiles(study, directory), figure_beds(study, directory)]
+                   figure_profiles(study, directory), figure_beds(study, directory),
+                   figure_trajectories(study, directory)]
         text, _ = report.build_report(study, figures)
         write_atomic(os.path.join(directory, "report.md"), text)
     except InputError as e:

@@ -64,6 +64,17 @@ int main(int argc, char** argv) {
   app.add_option("--batches", o.batches, "batches of the jackknife standard errors, 2 to 100000")->capture_default_str()->check(between(2, 100000));
   app.add_option("--overlap-bound", overlap_bound, "stop if an overlap in the bed (and two-way fines) exceeds this fraction of the smaller radius; 0: "
                  "10 times the static Hertz overlap under the scene's largest load, at least 0.1")->capture_default_str()->check(non_negative(1));
+  app.add_option("--trajectory-every", o.trajectory.every,
+                 "store a frame of the fines' positions every this much simulated time (s) in OUT's /trajectory, "
+                 "played by OUT.trajectory.xdmf; 0: none. A frame is 8 + 32 K bytes (+ 24 N with --trajectory-bed, N "
+                 "the bed and wall particles); at most 100000 frames and --trajectory-max-mb; frames go to "
+                 "OUT.ckpt.trajectory as the run goes (at most 8 MB held in memory), and OUT, built in memory, holds "
+                 "them once more at the end")->capture_default_str()->check(non_negative(1e6));
+  app.add_option("--trajectory-fines", o.trajectory.fines, "fines in the trajectory, the first K slots; 0: every active fine")
+      ->capture_default_str()->check(between(0, 100000));
+  app.add_flag("--trajectory-bed", o.trajectory.bed, "also store every bed and wall particle's position in each frame");
+  app.add_option("--trajectory-max-mb", o.trajectory.max_mb, "stop recording frames before they exceed this many MB "
+                 "(10^6 bytes; the run goes on and /trajectory says it was cut)")->capture_default_str()->check(positive(1e6));
   app.add_option("--threads", o.threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_option("--checkpoint-every", checkpoint_every, "write OUT.ckpt.h5 every this much simulated time (s); 0: never")->capture_default_str()->check(non_negative(1e6));
   app.add_flag("--resume", resume, "continue from OUT.ckpt.h5 if it exists; a checkpoint made with other physics options or input is refused, "
@@ -93,7 +104,9 @@ int main(int argc, char** argv) {
     stg.record_input("in", in);
 
     std::optional<ShearRun> run;
+    bool resumed = false;
     if (const auto f = stg.open_checkpoint(resume)) {
+      resumed = true;
       run.emplace(ShearRun::from_checkpoint(*f));
       run->set_run_length(o.passes, o.max_time);
       run->set_threads(o.threads);
@@ -103,6 +116,9 @@ int main(int argc, char** argv) {
       System bed = read_checkpoint(in, {"equilibrate", "prepare", "shear-checkpoint"});
       run.emplace(std::move(bed), o);
     }
+    // The trajectory's append-only store, cut back to the checkpoint's frames on resume.
+    const std::string store = out + ".ckpt.trajectory";
+    run->trajectory().attach(store, !resumed);
 
     io::Progress progress("percola-shear", 1000, 5.0, !quiet);
     stage::Cadence cadence(checkpoint_every, run->elapsed());
@@ -121,6 +137,7 @@ int main(int argc, char** argv) {
         progress.update(std::uint64_t(1000 * run->progress()), extra);
       }
       if (cadence.due(run->elapsed())) {
+        run->trajectory().flush();
         stg.write_checkpoint([&](h5::File& f) { run->write_checkpoint(f, wall()); });
         cadence.written(run->elapsed());
       }
@@ -128,10 +145,15 @@ int main(int argc, char** argv) {
 
     ShearSummary summary = run->summary(wall());
     summary.overlap_bound = guard.overlap_bound();
+    run->trajectory().flush();
     auto f = h5::File::create(out);
     stg.write_provenance(f, "shear");
     run->write_output(f, summary);
     stg.finish_output(f);
+    if (run->trajectory().enabled()) std::filesystem::remove(store);
+    if (run->trajectory().cut())
+      std::fprintf(stderr, "percola-shear: warning: the trajectory was cut at %llu frames (--trajectory-max-mb or "
+                   "the 100000 frames' bound)\n", (unsigned long long)run->trajectory().frames());
     // Warnings once the output is written (an error path prints its one line only).
     if (!std::isfinite(summary.v_p))
       std::fprintf(stderr, "percola-shear: warning: no fine entered the band, v_p is undefined (NaN)\n");

@@ -55,8 +55,50 @@ ParticleFrame read_particle_frame(const std::string& h5_path) {
   return p;
 }
 
+std::vector<ParticleFrame> read_trajectory_frames(const std::string& h5_path) {
+  const auto f = h5::File::open(h5_path);
+  if (!f.exists("/trajectory/time"))
+    throw Error(h5_path + ": no /trajectory (record one with percola-shear --trajectory-every)");
+  const auto time = f.read_doubles("/trajectory/time");
+  const auto fine_pos = f.read_doubles("/trajectory/fine_position");
+  const auto fine_radius = f.read_doubles("/trajectory/fine_radius");
+  const std::size_t F = time.size(), K = fine_radius.size();
+  const bool bed = f.exists("/trajectory/bed_position");
+  const auto bed_pos = bed ? f.read_doubles("/trajectory/bed_position") : std::vector<double>{};
+  const auto bed_id = bed ? f.read_uint64("/trajectory/bed_id") : std::vector<std::uint64_t>{};
+  const auto bed_kind = bed ? f.read_int32("/trajectory/bed_kind") : std::vector<std::int32_t>{};
+  const auto bed_radius = bed ? f.read_doubles("/trajectory/bed_radius") : std::vector<double>{};
+  const std::size_t N = bed_radius.size();
+  if (fine_pos.size() != F * K * 3 || bed_pos.size() != F * N * 3 || bed_id.size() != N || bed_kind.size() != N)
+    throw Error(h5_path + ": the /trajectory datasets disagree in length");
+  std::uint64_t next = 0;
+  if (f.exists("/particles/id"))
+    for (auto id : f.read_uint64("/particles/id")) next = std::max(next, id + 1);
+  std::vector<ParticleFrame> frames(F);
+  for (std::size_t q = 0; q < F; ++q) {
+    ParticleFrame& p = frames[q];
+    p.position.assign(bed_pos.begin() + std::ptrdiff_t(q * N * 3), bed_pos.begin() + std::ptrdiff_t((q + 1) * N * 3));
+    p.position.insert(p.position.end(), fine_pos.begin() + std::ptrdiff_t(q * K * 3),
+                      fine_pos.begin() + std::ptrdiff_t((q + 1) * K * 3));
+    p.radius = bed_radius;
+    p.radius.insert(p.radius.end(), fine_radius.begin(), fine_radius.end());
+    p.id = bed_id;
+    for (std::size_t k = 0; k < K; ++k) p.id.push_back(next + k);
+    p.kind = bed_kind;
+    p.kind.resize(N + K, 3);
+    p.Lx = f.attr_double("/box", "Lx");
+    p.Lz = f.attr_double("/box", "Lz");
+    p.y_bottom = f.attr_double("/box", "y_bottom");
+    p.y_top = f.attr_double("/box", "y_top");
+    p.time = time[q];
+    p.step = std::int64_t(q);
+  }
+  return frames;
+}
+
 std::string lammps_dump(const ParticleFrame& f) {
   const std::size_t n = f.size();
+  const bool positions_only = f.velocity.empty();
   // The y bounds hold every particle: from the lowest to the highest sphere surface.
   double lo = f.y_bottom, hi = f.y_top;
   for (std::size_t i = 0; i < n; ++i) {
@@ -66,11 +108,14 @@ std::string lammps_dump(const ParticleFrame& f) {
   std::ostringstream o;
   o << "ITEM: TIMESTEP\n" << f.step << "\nITEM: NUMBER OF ATOMS\n" << n << "\n"
     << "ITEM: BOX BOUNDS pp ff pp\n0 " << exact(f.Lx) << "\n" << exact(lo) << " " << exact(hi) << "\n0 " << exact(f.Lz) << "\n"
-    << "ITEM: ATOMS id type radius mass x y z vx vy vz omegax omegay omegaz\n";
+    << (positions_only ? "ITEM: ATOMS id type radius x y z\n"
+                       : "ITEM: ATOMS id type radius mass x y z vx vy vz omegax omegay omegaz\n");
   for (std::size_t i = 0; i < n; ++i) {
-    o << f.id[i] << " " << f.kind[i] + 1 << " " << exact(f.radius[i]) << " " << exact(f.mass[i]);
+    o << f.id[i] << " " << f.kind[i] + 1 << " " << exact(f.radius[i]);
+    if (!positions_only) o << " " << exact(f.mass[i]);
     for (const auto* a : {&f.position, &f.velocity, &f.angular_velocity})
-      for (int c = 0; c < 3; ++c) o << " " << exact((*a)[3 * i + c]);
+      if (!a->empty())
+        for (int c = 0; c < 3; ++c) o << " " << exact((*a)[3 * i + c]);
     o << "\n";
   }
   return o.str();
@@ -94,9 +139,10 @@ std::string legacy_vtk(const ParticleFrame& f, const std::string& title) {
     for (std::size_t i = 0; i < n; ++i) o << value(i) << "\n";
   };
   scalars("radius", "double", [&](std::size_t i) { return exact(f.radius[i]); });
-  scalars("mass", "double", [&](std::size_t i) { return exact(f.mass[i]); });
+  if (!f.mass.empty()) scalars("mass", "double", [&](std::size_t i) { return exact(f.mass[i]); });
   scalars("kind", "int", [&](std::size_t i) { return std::to_string(f.kind[i]); });
   scalars("id", "long", [&](std::size_t i) { return std::to_string(f.id[i]); });
+  if (f.velocity.empty()) return o.str();  // a trajectory's frame: positions only
   auto vectors = [&](const char* name, const std::vector<double>& a) {
     o << "VECTORS " << name << " double\n";
     for (std::size_t i = 0; i < n; ++i) o << exact(a[3 * i]) << " " << exact(a[3 * i + 1]) << " " << exact(a[3 * i + 2]) << "\n";

@@ -23,13 +23,21 @@ struct ParticleFrame {
 // Throws percola::Error naming the file when it holds no /particles.
 ParticleFrame read_particle_frame(const std::string& h5_path);
 
+// The frames of a shear run's /trajectory (percola-shear --trajectory-every): in each, the
+// recorded bed and wall particles (with --trajectory-bed) and the recorded fines (kind 3,
+// ids after the largest particle id, slot by slot), positions only (velocity, angular
+// velocity and mass empty); time the frame's, step its index. Throws when there is none.
+std::vector<ParticleFrame> read_trajectory_frames(const std::string& h5_path);
+
 // `ITEM: ATOMS id type radius mass x y z vx vy vz omegax omegay omegaz`, LIGGGHTS types
 // kind + 1 (1 bed, 2 bottom wall, 3 top wall, 4 fine), every number with 17 significant
-// digits, so that reading it back gives the same doubles.
+// digits, so that reading it back gives the same doubles. A frame of positions only (no
+// velocities: a trajectory's) has `ITEM: ATOMS id type radius x y z`.
 std::string lammps_dump(const ParticleFrame& f);
 // Legacy VTK (version 3.0, ASCII), an UNSTRUCTURED_GRID of vertex cells (what ParaView and
 // meshio both read): the points with radius, kind, id,
-// mass, velocity and angular_velocity as point data.
+// mass, velocity and angular_velocity as point data (radius, kind and id for a frame of
+// positions only).
 std::string legacy_vtk(const ParticleFrame& f, const std::string& title);
 
 }  // namespace percola::io

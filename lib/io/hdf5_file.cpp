@@ -219,6 +219,58 @@ void File::write(const std::string& n, const std::vector<std::int32_t>& d, const
   write_impl(n, d, H5T_NATIVE_INT32, u, s);
 }
 
+void File::create_rows(const std::string& name, const std::vector<std::size_t>& row_shape, bool integers,
+                       const std::string& unit, std::size_t chunk_rows) {
+  ensure_parent_groups(name);
+  std::vector<hsize_t> dims{0}, max{H5S_UNLIMITED}, chunk{std::max<hsize_t>(1, chunk_rows)};
+  for (auto s : row_shape) dims.push_back(s), max.push_back(s), chunk.push_back(std::max<std::size_t>(1, s));
+  const hid_t space = H5Screate_simple(int(dims.size()), dims.data(), max.data());
+  const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(dcpl, int(chunk.size()), chunk.data());
+  const hid_t set = H5Dcreate2(id_, name.c_str(), integers ? H5T_NATIVE_INT64 : H5T_NATIVE_DOUBLE, space,
+                               H5P_DEFAULT, dcpl, H5P_DEFAULT);
+  H5Pclose(dcpl);
+  H5Sclose(space);
+  if (set < 0) throw Error("cannot create the extensible dataset " + name + " in " + path_);
+  H5Dclose(set);
+  set_attr(name, "unit", unit);
+}
+
+template <class T>
+void File::append_impl(const std::string& name, const std::vector<T>& data, std::int64_t type) {
+  const hid_t set = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);
+  if (set < 0) throw Error(path_ + ": cannot open dataset " + name);
+  hid_t space = H5Dget_space(set);
+  const int rank = H5Sget_simple_extent_ndims(space);
+  std::vector<hsize_t> dims(std::size_t(std::max(rank, 1)));
+  H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+  H5Sclose(space);
+  hsize_t row = 1;
+  for (int k = 1; k < rank; ++k) row *= dims[std::size_t(k)];
+  if (row == 0 || data.size() % row != 0) {
+    H5Dclose(set);
+    throw Error("internal: " + std::to_string(data.size()) + " values are no whole rows of " + name);
+  }
+  std::vector<hsize_t> start(dims.size(), 0), count = dims;
+  start[0] = dims[0];
+  count[0] = data.size() / row;
+  dims[0] += count[0];
+  herr_t st = H5Dset_extent(set, dims.data());
+  if (st >= 0 && count[0] > 0) {
+    const hid_t file_space = H5Dget_space(set);
+    H5Sselect_hyperslab(file_space, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr);
+    const hid_t mem_space = H5Screate_simple(int(count.size()), count.data(), nullptr);
+    st = H5Dwrite(set, type, mem_space, file_space, H5P_DEFAULT, data.data());
+    H5Sclose(mem_space);
+    H5Sclose(file_space);
+  }
+  H5Dclose(set);
+  check(st, "cannot append to dataset " + name + " in " + path_);
+}
+
+void File::append_rows(const std::string& n, const std::vector<double>& d) { append_impl(n, d, H5T_NATIVE_DOUBLE); }
+void File::append_rows(const std::string& n, const std::vector<std::int64_t>& d) { append_impl(n, d, H5T_NATIVE_INT64); }
+
 std::vector<std::size_t> File::shape(const std::string& name) const {
   if (!exists(name)) throw Error(path_ + ": missing dataset " + name);
   hid_t set = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);

@@ -47,6 +47,14 @@ class File {
   void write(const std::string& name, const std::vector<std::int32_t>& data,
              const std::string& unit, const std::vector<std::size_t>& shape = {});
 
+  // Extensible datasets: `name` starts with no rows, each row of `row_shape` (e.g. {K, 3});
+  // its first dimension is unlimited and it is stored in chunks of `chunk_rows` rows.
+  // append_rows() adds whole rows at the end (data.size() a multiple of the row's size).
+  void create_rows(const std::string& name, const std::vector<std::size_t>& row_shape, bool integers,
+                   const std::string& unit, std::size_t chunk_rows);
+  void append_rows(const std::string& name, const std::vector<double>& data);
+  void append_rows(const std::string& name, const std::vector<std::int64_t>& data);
+
   std::vector<double> read_doubles(const std::string& name) const;
   std::vector<std::int64_t> read_int64(const std::string& name) const;
   std::vector<std::uint64_t> read_uint64(const std::string& name) const;
@@ -74,6 +82,8 @@ class File {
   template <class T>
   void write_impl(const std::string& name, const std::vector<T>& data, std::int64_t type,
                   const std::string& unit, const std::vector<std::size_t>& shape);
+  template <class T>
+  void append_impl(const std::string& name, const std::vector<T>& data, std::int64_t type);
   template <class T>
   std::vector<T> read_impl(const std::string& name, std::int64_t type) const;
 

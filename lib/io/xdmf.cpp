@@ -39,6 +39,15 @@ std::string fines_xdmf_path(const std::string& h5_path) {
   return p.substr(0, p.size() - 5) + ".fines.xdmf";
 }
 
+std::string trajectory_xdmf_path(const std::string& h5_path) {
+  const std::string p = xdmf_path(h5_path);
+  return p.substr(0, p.size() - 5) + ".trajectory.xdmf";
+}
+
+std::vector<std::string> sidecar_paths(const std::string& h5_path) {
+  return {xdmf_path(h5_path), fines_xdmf_path(h5_path), trajectory_xdmf_path(h5_path)};
+}
+
 namespace {
 
 // The points of `group` (its position, radius, kind, id, velocity and angular_velocity,
@@ -92,6 +101,59 @@ std::string points_text(const h5::File& f, const std::string& group, const std::
   return x.str();
 }
 
+// /trajectory as one temporal collection per kind of point (the fines; the bed and walls
+// where recorded): each frame a grid whose geometry is a hyperslab of the frames' positions.
+// The topology (Polyvertex, one point per element) needs no connectivity.
+std::string trajectory_text(const h5::File& f) {
+  const std::string h5 = escaped(std::filesystem::path(f.path()).filename().string());
+  const auto time = f.read_doubles("/trajectory/time");
+  const std::size_t F = time.size();
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" ?>\n"
+    << "<!-- percola: the trajectory of " << h5
+    << " (/trajectory), one grid per frame, XDMF 2 (ParaView: open this file with its \"XDMF Reader\", press "
+       "play; Point Gaussian with its scale array radius shows the spheres; the Xdmf3 readers do not read its "
+       "hyperslabs). pass: the index into /passes of each fine's pass. SI units. -->\n"
+    << "<Xdmf Version=\"2.0\">\n <Domain>\n";
+  auto collection = [&](const std::string& name, const std::string& positions,
+                        const std::vector<std::pair<std::string, std::string>>& fixed, const std::string& pass) {
+    const auto shape = f.shape(positions);
+    const std::string N = std::to_string(shape.size() > 1 ? shape[1] : 0);
+    const std::string all = std::to_string(F) + " " + N;
+    x << "  <Grid Name=\"" << name << "\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (std::size_t q = 0; q < F; ++q) {
+      const std::string fr = std::to_string(q);
+      auto slab = [&](const std::string& dataset, const std::string& row, int rank) {
+        const std::string start = rank == 3 ? fr + " 0 0" : fr + " 0", stride = rank == 3 ? "1 1 1" : "1 1";
+        const std::string count = rank == 3 ? "1 " + N + " 3" : "1 " + N;
+        const std::string number = rank == 3 ? "Float" : "Int";
+        return "<DataItem ItemType=\"HyperSlab\" Dimensions=\"" + row + "\" NumberType=\"" + number +
+               "\" Precision=\"8\"><DataItem Dimensions=\"3 " +
+               std::to_string(rank) + "\" Format=\"XML\">" + start + " " + stride + " " + count +
+               "</DataItem><DataItem Dimensions=\"" + all + (rank == 3 ? " 3" : "") + "\" NumberType=\"" + number +
+               "\" Precision=\"8\" Format=\"HDF\">" + h5 + ":" + dataset +
+               "</DataItem></DataItem>";
+      };
+      x << "   <Grid Name=\"" << name << " " << fr << "\" GridType=\"Uniform\"><Time Value=\"" << exact(time[q])
+        << "\"/><Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N
+        << "\" NodesPerElement=\"1\"/><Geometry GeometryType=\"XYZ\">" << slab(positions, N + " 3", 3) << "</Geometry>";
+      for (const auto& [attr, dataset] : fixed)
+        x << "<Attribute Name=\"" << attr << "\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << N
+          << "\" NumberType=\"" << (attr == "kind" ? "Int\" Precision=\"4" : "Float\" Precision=\"8") << "\" Format=\"HDF\">"
+          << h5 << ":" << dataset << "</DataItem></Attribute>";
+      if (!pass.empty())
+        x << "<Attribute Name=\"pass\" AttributeType=\"Scalar\" Center=\"Node\">" << slab(pass, N, 2) << "</Attribute>";
+      x << "</Grid>\n";
+    }
+    x << "  </Grid>\n";
+  };
+  collection("fines", "/trajectory/fine_position", {{"radius", "/trajectory/fine_radius"}}, "/trajectory/fine_pass");
+  if (f.exists("/trajectory/bed_position"))
+    collection("bed", "/trajectory/bed_position", {{"radius", "/trajectory/bed_radius"}, {"kind", "/trajectory/bed_kind"}}, "");
+  x << " </Domain>\n</Xdmf>\n";
+  return x.str();
+}
+
 }  // namespace
 
 std::vector<std::pair<std::string, std::string>> xdmf_sidecars(const h5::File& f) {
@@ -101,6 +163,7 @@ std::vector<std::pair<std::string, std::string>> xdmf_sidecars(const h5::File& f
   // The tracer's fines are no particles of the bed's system: a second sidecar.
   if (f.exists("/tracer/position"))
     out.emplace_back(fines_xdmf_path(f.path()), points_text(f, "/tracer", "the tracer fines"));
+  if (f.exists("/trajectory/time")) out.emplace_back(trajectory_xdmf_path(f.path()), trajectory_text(f));
   return out;
 }
 

@@ -20,9 +20,16 @@ std::string xdmf_path(const std::string& h5_path);
 // the bed's system, in a second sidecar.
 std::string fines_xdmf_path(const std::string& h5_path);
 
+// "run.h5" -> "run.trajectory.xdmf": a shear run's /trajectory as a temporal collection
+// (one grid per frame; ParaView plays it).
+std::string trajectory_xdmf_path(const std::string& h5_path);
+
+// Every sidecar name that `h5_path` can have (to remove them with the file).
+std::vector<std::string> sidecar_paths(const std::string& h5_path);
+
 // The sidecars of `f` (open, before or after its commit; named after f.path()) as (path,
-// XML text): the particles', and the fines' where the file has /tracer; none when it has no
-// /particles/position. The caller writes them (atomically) once the file is committed.
+// XML text): the particles', the fines' where the file has /tracer and the trajectory's
+// where it has /trajectory; none when it has no /particles/position. The caller writes them (atomically) once the file is committed.
 std::vector<std::pair<std::string, std::string>> xdmf_sidecars(const h5::File& f);
 
 }  // namespace percola::io

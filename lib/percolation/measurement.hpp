@@ -139,6 +139,7 @@ class PercolationMeasurement {
   // stays in the bed, followed for the drift's largest lag, until ready_for_insertion().
   void close(std::size_t k, PassStatus status, double t, double y);
   bool in_extension(std::size_t k) const { return slots_[k].extension; }
+  std::int64_t pass_index(std::size_t k) const { return slots_[k].pass.index; }
   bool ready_for_insertion(std::size_t k) const {
     return !slots_[k].extension || slots_[k].extension_samples >= drift_.max_lag_samples();
   }

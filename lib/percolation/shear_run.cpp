@@ -60,6 +60,7 @@ void validate(const ShearOptions& o) {
                 stage::number(o.max_time) + " s; choose a longer interval");
   if (o.passes > 100000000) throw Error("--passes must be at most 1e8");
   if (o.threads < 1) throw Error("--threads must be at least 1");
+  validate(o.trajectory, o.active_fines);
 }
 
 namespace {
@@ -226,6 +227,14 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   cage_.assign(n * kCageSize, -1);
   cage_height_.assign(n, 0.0);
   cage_offset_.assign(n, 0.0);
+  trajectory_ = Trajectory(o.trajectory, n, s_.particles);
+  record_frame();  // frame 0: the fines where they were placed
+}
+
+void ShearRun::record_frame() {
+  trajectory_.record(
+      s_.time, [&](std::size_t k) { return fine_position(k); },
+      [&](std::size_t k) { return measurement_.pass_index(k); }, s_.particles);
 }
 
 double ShearRun::wall_x_velocity() const {
@@ -383,6 +392,7 @@ void ShearRun::after_step(double t0) {
     for (std::size_t k = 0; k < n; ++k)
       if (measurement_.in_extension(k) && measurement_.ready_for_insertion(k)) insert(k);
   }
+  if (trajectory_.due(elapsed(), s_.params.dt)) record_frame();
 }
 
 bool ShearRun::finished() const {
@@ -566,6 +576,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
   if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
+  if (trajectory_.enabled()) trajectory_.write_state(f, g + "/trajectory");
 }
 
 ShearRun ShearRun::from_checkpoint(const h5::File& f) {
@@ -620,6 +631,10 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   for (std::int32_t c : r.cage_)
     if (c < -1 || c >= std::int32_t(r.s_.particles.size())) throw Error(f.path() + ": damaged trap-detector cage");
   for (std::size_t k = 0; k < n; ++k) r.cage_height_.push_back(cage_state[2 * k]), r.cage_offset_.push_back(cage_state[2 * k + 1]);
+  if (f.exists(g + "/trajectory")) {
+    r.trajectory_.read_state(f, g + "/trajectory", r.s_.particles);
+    o.trajectory = r.trajectory_.options();
+  }
   return r;
 }
 
@@ -694,6 +709,7 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   if (options_.coupling == Coupling::Tracer) {
     f.set_attr("/tracer", "substeps_per_bed_step", tracer_.substeps());
   }
+  trajectory_.write_output(f, s_.particles, fine_radius_);
   write_summary(f, summary);
 }
 

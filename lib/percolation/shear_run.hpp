@@ -23,6 +23,7 @@
 #include "io/hdf5_file.hpp"
 #include "percolation/measurement.hpp"
 #include "percolation/tracer.hpp"
+#include "percolation/trajectory.hpp"
 
 namespace percola::percolation {
 
@@ -69,6 +70,7 @@ struct ShearOptions {
   std::size_t batches = 20;              // batches of the jackknife standard errors
   double drift_lag = 8;                  // largest lag of the drift estimator, in fine collision times
   BedInterpolation interpolation = BedInterpolation::Hermite;  // tracer only
+  TrajectoryOptions trajectory;          // frames of the fines' (and the bed's) positions
 };
 
 // Throws a one-line Error naming the first bad option.
@@ -139,6 +141,10 @@ class ShearRun {
   const ShearOptions& options() const { return options_; }
   const TracerFines& tracer() const { return tracer_; }
   const PercolationMeasurement& measurement() const { return measurement_; }
+  // The trajectory recorder: the stage attaches its store and flushes it before each
+  // checkpoint and before the output.
+  Trajectory& trajectory() { return trajectory_; }
+  const Trajectory& trajectory() const { return trajectory_; }
   PercolationMeasurement& measurement() { return measurement_; }
   std::size_t fine_count() const { return std::size_t(options_.active_fines); }
   double fine_y(std::size_t k) const;
@@ -186,6 +192,8 @@ class ShearRun {
   std::vector<std::int32_t> cage_;
   std::vector<double> cage_height_, cage_offset_;
   void update_cages();  // at a trap check: accumulate each cage's displacement, choose anew
+  void record_frame();
+  Trajectory trajectory_;
   double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
   double wall_seconds_before_ = 0;
   // Sums over the samples of the RMS control and contact forces on the bed (N).

@@ -210,9 +210,10 @@ void Stage::claim_output(const std::string& out, const std::vector<std::string>&
   }
   if (lock_fd_ < 0) throw Error("cannot lock " + out);
   int removed = 0;
-  for (const auto& p : {out, checkpoint_path()})
-    removed += io::remove_orphan_temporaries(p) + io::remove_orphan_temporaries(io::xdmf_path(p)) +
-               io::remove_orphan_temporaries(io::fines_xdmf_path(p));
+  for (const auto& p : {out, checkpoint_path()}) {
+    removed += io::remove_orphan_temporaries(p);
+    for (const auto& sidecar : io::sidecar_paths(p)) removed += io::remove_orphan_temporaries(sidecar);
+  }
   if (removed > 0) note("removed " + std::to_string(removed) + " temporary file(s) left by an interrupted run");
 }
 
@@ -334,8 +335,7 @@ void commit_with_sidecar(h5::File& f) {
     std::fprintf(stderr, "percola: warning: no XDMF sidecar for %s: %s\n", f.path().c_str(), e.what());
   }
   std::error_code ec;
-  fs::remove(io::xdmf_path(f.path()), ec);
-  fs::remove(io::fines_xdmf_path(f.path()), ec);
+  for (const auto& sidecar : io::sidecar_paths(f.path())) fs::remove(sidecar, ec);
   f.commit();
   for (const auto& [path, text] : sidecars) {
     try {
@@ -368,8 +368,7 @@ void Stage::finish_output(h5::File& f) const {
   commit_with_sidecar(f);
   std::error_code ec;
   fs::remove(checkpoint_path(), ec);
-  fs::remove(io::xdmf_path(checkpoint_path()), ec);
-  fs::remove(io::fines_xdmf_path(checkpoint_path()), ec);
+  for (const auto& sidecar : io::sidecar_paths(checkpoint_path())) fs::remove(sidecar, ec);
 }
 
 void Stage::note(const std::string& text) const {

@@ -5,7 +5,9 @@
     print(run.summary["v_p_star"], len(run.passes["band_time"]), run.particles["position"].shape)
 
 open_run reads any stage output or checkpoint: its stage, its /summary attributes, its
-pass records (shear), its velocity profiles (equilibrate) and its particles, each as plain
+pass records (shear), its velocity profiles (equilibrate), its particles and a shear run's
+trajectory (run.trajectory: time, fine_position (frames x K x 3), fine_pass, and with
+--trajectory-bed bed_position; empty without --trajectory-every), each as plain
 Python values or NumPy arrays; a file of a newer format, of no percola stage or that cannot
 be read raises percola.InputError with a one-line message. percola.h5 has the readers the
 study report uses (load_study and the per-stage readers).
@@ -31,6 +33,7 @@ class Run:
     profiles: dict = field(default_factory=dict)  # equilibrate: y, phi, vx, vx_affine
     particles: dict = field(default_factory=dict)  # position, velocity (N x 3), radius, kind; the box
     fines: dict = field(default_factory=dict)  # a tracer run's fines (/tracer): position, velocity, radius
+    trajectory: dict = field(default_factory=dict)  # /trajectory's arrays, and its attributes every, frames, cut
 
 
 def _group_arrays(f, name):
@@ -52,5 +55,8 @@ def open_run(path):
         config = h5.parse_config(h5.to_python(f.attrs.get("config", "")))
         profiles = {k: h5.read_dataset(f, "profiles/" + k) for k in ("y", "phi", "vx", "vx_affine")}
         fines = {k: np.asarray(f["tracer/" + k][()]) for k in ("position", "velocity", "radius") if "tracer/" + k in f}
+        trajectory = _group_arrays(f, "trajectory")
+        if trajectory:
+            trajectory.update({k: h5.to_python(f["trajectory"].attrs[k]) for k in ("every", "frames", "cut")})
         return Run(path, stage, summary, config, _group_arrays(f, "passes"),
-                   {k: v for k, v in profiles.items() if v is not None}, h5.read_particles(f), fines)
+                   {k: v for k, v in profiles.items() if v is not None}, h5.read_particles(f), fines, trajectory)

@@ -7,6 +7,8 @@ LAMMPS/LIGGGHTS text dump or legacy VTK.
 - The VTK file, read by Debian's python3-meshio, has the file's points and radii.
 - A tracer run's fines are exported with the bed, as kind 3 (LIGGGHTS type 4).
 - A file without particles is refused with one error line and no output.
+- --trajectory: a shear run's /trajectory (bed included) as one dump of every frame, each
+  frame's positions exact, and as a VTK series of one file per frame (meshio reads it).
 Run: `PERCOLA_BIN_DIR=build/bin /usr/bin/python3 tests/scripts/test_export.py`.
 """
 
@@ -43,16 +45,44 @@ class Export(unittest.TestCase):
             raise AssertionError(f"{exe('export')} is missing: build it")
         cls.tmp = tempfile.TemporaryDirectory(prefix="percola_export_")
         cls.dir = cls.tmp.name
-        cls.inputs, cls.shear = make_tracer_run(cls.dir)
+        cls.inputs, cls.shear = make_tracer_run(cls.dir, ["--trajectory-every", "0.05", "--trajectory-bed"])
 
     @classmethod
     def tearDownClass(cls):
         cls.tmp.cleanup()
 
-    def export(self, src, out, fmt):
-        r = run("export", ["--in", src, "--out", out, "--format", fmt])
+    def export(self, src, out, fmt, extra=()):
+        r = run("export", ["--in", src, "--out", out, "--format", fmt] + list(extra))
         self.assertEqual(r.rc, 0, r.describe())
         return r
+
+    def test_trajectory(self):
+        with h5py.File(self.shear, "r") as f:
+            t = {k: f["trajectory/" + k][()] for k in ("time", "fine_position", "bed_position", "bed_id")}
+        frames = len(t["time"])
+        self.assertGreater(frames, 3)
+        dump = os.path.join(self.dir, "trajectory.dump")
+        self.export(self.shear, dump, "lammps-dump", ["--trajectory"])
+        with open(dump) as f:
+            blocks = f.read().split("ITEM: TIMESTEP\n")[1:]
+        self.assertEqual(len(blocks), frames)
+        for q, block in enumerate(blocks):
+            lines = block.splitlines()
+            self.assertEqual(int(lines[0]), q)
+            self.assertEqual(lines[7], "ITEM: ATOMS id type radius x y z")
+            rows = np.array([l.split() for l in lines[8:]], dtype=float)
+            n_bed = len(t["bed_id"])
+            np.testing.assert_array_equal(rows[:n_bed, 0].astype(np.uint64), t["bed_id"])
+            np.testing.assert_array_equal(rows[:n_bed, 3:6], t["bed_position"][q])
+            np.testing.assert_array_equal(rows[n_bed:, 3:6], t["fine_position"][q])
+            self.assertTrue((rows[n_bed:, 1] == 4).all())  # fines: LIGGGHTS type 4
+        self.export(self.shear, os.path.join(self.dir, "series.vtk"), "vtk", ["--trajectory"])
+        series = sorted(n for n in os.listdir(self.dir) if n.startswith("series_") and n.endswith(".vtk"))
+        self.assertEqual(len(series), frames)
+        if meshio is None:
+            self.fail("python3-meshio is not installed (scripts/setup.sh installs it)")
+        last = meshio.read(os.path.join(self.dir, series[-1]))
+        np.testing.assert_array_equal(last.points[len(t["bed_id"]):], t["fine_position"][-1])
 
     def test_dump_round_trip_is_exact(self):
         dump = os.path.join(self.dir, "bed.dump")

@@ -11,7 +11,9 @@ seconds, `--resume` continues from it, and a finished run removes it.
    (with --resume, no checkpoint present) is the reference. Then for each kill point --
    step:1, step:<middle>, write:1, write:2, every renamed:k up to and including the final
    output's, and write:<last> (the final write), and sidecar_write:1 and sidecar_renamed:1
-   (the first viewer sidecar, OUT.ckpt.xdmf) -- the stage is killed there (exit -9), rerun
+   (the first viewer sidecar, OUT.ckpt.xdmf), and for shear, which records a trajectory of the
+   fines and the bed (--trajectory-every, an append-only store beside the checkpoint),
+   trajectory_write:1 and :3 (half-way through an append to the store) -- the stage is killed there (exit -9), rerun
    with the same command (it must exit 0), and its output must equal the reference: every
    dataset bit-identical (dtype, shape, bytes) and every attribute identical except
    wall_seconds, slurm_job_id, slurm_step_id and resumed on the root and /summary. No
@@ -48,6 +50,9 @@ MAX_RENAMED = 16  # renamed:k is tried up to this k (the runs commit ~6 files)
 SKIPPED_ATTRIBUTES = {"wall_seconds", "slurm_job_id", "slurm_step_id", "resumed"}  # on / and /summary
 
 COMMON = ["--quiet", "--threads", "1"]
+# The shear runs record a trajectory (a frame every 0.01 s of the 0.3 s run, the bed's
+# particles included), so that every kill point also checks its bit-for-bit resume.
+TRAJECTORY = ["--trajectory-every", "0.01", "--trajectory-bed"]
 
 run = functools.partial(stage_harness.run, timeout=TIMEOUT)
 
@@ -177,7 +182,7 @@ def make_stages(root):
         Stage("equilibrate", os.path.join(root, "equilibrate"),
               ["--in", bed] + EQUILIBRATE + ["--checkpoint-every", CHECKPOINTS["equilibrate"]], bed),
         Stage("shear", os.path.join(root, "shear"),
-              ["--in", eq] + SHEAR + ["--checkpoint-every", CHECKPOINTS["shear"]], eq),
+              ["--in", eq] + SHEAR + TRAJECTORY + ["--checkpoint-every", CHECKPOINTS["shear"]], eq),
     ]
     return stages, problems, dict(bed=bed, bed2=bed2, eq=eq)
 
@@ -275,6 +280,11 @@ def kill_harness(tally, stage, ref):
     kill_point(tally, stage, ref, "sidecar_write:1", counts, required=True,
                expect_after_kill=after_write_kill(final=False))
     kill_point(tally, stage, ref, "sidecar_renamed:1", counts, required=True)
+    if "--trajectory-every" in stage.physics_args:
+        # Half-way through an append to the trajectory's store: the resumed run cuts the
+        # store back to its checkpoint's frames.
+        for n in (1, 3):
+            kill_point(tally, stage, ref, f"trajectory_write:{n}", counts, required=True)
     steps = clock_step(ref) - (clock_step(stage.input_path) if stage.input_path else 0)
     if steps > 2:
         kill_point(tally, stage, ref, f"step:{steps // 2}", counts, required=True)

@@ -1,6 +1,6 @@
 """The Python reader of percola's files (python/percola, used in place): open_run on the
 outputs of prepare, equilibrate and shear gives their stage, summary, pass records, profiles
-and particles as the HDF5 file holds them (h5py on the same file), and refuses a file that
+and particles, and a shear run's trajectory, as the HDF5 file holds them (h5py on the same file), and refuses a file that
 is no percola file with one InputError line.
 Run: `PERCOLA_BIN_DIR=build/bin /usr/bin/python3 tests/scripts/test_python_reader.py`.
 """
@@ -26,7 +26,7 @@ class Reader(unittest.TestCase):
         require_executables()
         cls.tmp = tempfile.TemporaryDirectory(prefix="percola_reader_")
         cls.dir = cls.tmp.name
-        cls.inputs, cls.shear = make_tracer_run(cls.dir)
+        cls.inputs, cls.shear = make_tracer_run(cls.dir, ["--trajectory-every", "0.02", "--trajectory-fines", "1"])
 
     @classmethod
     def tearDownClass(cls):
@@ -43,6 +43,16 @@ class Reader(unittest.TestCase):
             np.testing.assert_array_equal(r.particles["position"], f["particles/position"][()])
             np.testing.assert_array_equal(r.fines["radius"], f["tracer/radius"][()])
         self.assertEqual(r.config["coupling"], "tracer")
+
+    def test_trajectory(self):
+        t = percola.open_run(self.shear).trajectory
+        with h5py.File(self.shear, "r") as f:
+            for k in ("time", "fine_position", "fine_pass", "fine_radius"):
+                np.testing.assert_array_equal(t[k], f["trajectory/" + k][()])
+        self.assertEqual(t["fine_position"].shape, (t["frames"], 1, 3))  # --trajectory-fines 1
+        self.assertEqual(t["every"], 0.02)
+        self.assertNotIn("bed_position", t)
+        self.assertEqual(percola.open_run(self.inputs["eq"]).trajectory, {})
 
     def test_equilibrated_bed(self):
         r = percola.open_run(self.inputs["eq"])

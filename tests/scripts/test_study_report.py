@@ -25,7 +25,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SCRIPT = os.path.join(REPO, "scripts", "figures.py")
 PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
 FIGURES = ("fig1_vp_vs_gd", "fig2_universal", "fig3_high_shear", "fig4_trapping_time", "fig5_velocity_profiles",
-           "fig6_beds")
+           "fig6_beds", "fig7_trajectories")
 D, G = 0.005, 9.81
 GAMMA_DOT_STAR = (0.01, 0.05, 0.14, 0.5, 1.5)
 PASSING = {2: 0.17, 7: 1.0}
