@@ -5,6 +5,7 @@
 
 #include "core/error.hpp"
 #include "io/provenance.hpp"
+#include "state/fields.hpp"
 
 namespace percola {
 
@@ -43,6 +44,72 @@ void check_len(const h5::File& f, const std::string& name, const std::vector<T>&
 }
 }  // namespace
 
+namespace {
+// The System's structs as the checkpoint holds them, each field named once (state/fields.hpp).
+template <class B, class V>
+void box_fields(B& b, V& v) {
+  v.number("Lx", b.Lx);
+  v.number("Lz", b.Lz);
+  v.number("y_bottom", b.y_bottom);
+  v.number("d", b.d);
+}
+
+template <class T, class V>
+void top_wall_fields(T& t, V& v) {
+  v.number("y", t.y);
+  v.number("x_offset", t.x_offset);
+  v.number("z_offset", t.z_offset);
+  v.number("vx", t.vx);
+  v.number("vy", t.vy);
+  v.number("vz", t.vz);
+  v.number("mass", t.mass);
+  v.number("applied_force", t.applied_force);
+  v.number("drive", t.drive);
+  v.number("drive_speed", t.drive_speed);
+  v.number("free_y", t.free_y);
+  v.number("free_z", t.free_z);
+  v.number("contact_fx", t.contact_fx);
+  v.number("contact_fy", t.contact_fy);
+  v.number("contact_fz", t.contact_fz);
+}
+
+template <class Q, class V>
+void params_fields(Q& q, V& v) {
+  v.number("gravity", q.gravity);
+  // dt is the step; dt_fraction records the fraction of the Rayleigh time it was set from
+  // (a test or a tool may set dt directly).
+  v.number("dt", q.dt);
+  v.number("dt_fraction", q.dt_fraction);
+  v.number("gamma_dot", q.gamma_dot);
+  v.number("kappa", q.kappa);
+  if (v.has("control")) {  // files from before the layer control used the drag (the default)
+    v.named("control", q.control, kProfileControlNames);
+    v.number("control_gain", q.control_gain);
+    v.number("control_integral", q.control_integral);
+  }
+  v.number("skin", q.skin);
+  // Files from before the shear-field criterion go on with it (the default), from a field of
+  // zero strain: a list built at their build positions is then checked as by the plain one.
+  if (v.has("flow_skin")) v.number("flow_skin", q.flow_skin);
+  v.named("integrator", q.integrator, kIntegratorNames);
+}
+
+template <class M, class V>
+void material_fields(M& m, V& v) {
+  for (int k = 0; k < kNumKinds; ++k) {
+    const std::string name = kind_name(Kind(k));
+    v.number("youngs_modulus_" + name, m.kind[k].youngs_modulus);
+    v.number("poisson_" + name, m.kind[k].poisson);
+    v.number("density_" + name, m.kind[k].density);
+  }
+  for (int c = 0; c < kNumPairClasses; ++c) {
+    const std::string name = pair_class_name(PairClass(c));
+    v.number("restitution_" + name, m.pair[c].restitution);
+    v.number("friction_" + name, m.pair[c].friction);
+  }
+}
+}  // namespace
+
 void write_state(h5::File& f, const System& s) {
   const auto& p = s.particles;
   const std::size_t n = p.size();
@@ -62,60 +129,24 @@ void write_state(h5::File& f, const System& s) {
   f.set_attr("/particles/kind", "mapping", kKindMapping);
   f.set_attr("/particles", "count", std::int64_t(n));
 
-  f.set_attr("/box", "Lx", s.box.Lx);
-  f.set_attr("/box", "Lz", s.box.Lz);
-  f.set_attr("/box", "y_bottom", s.box.y_bottom);
+  fields::Writer box(f, "/box");
+  box_fields(s.box, box);
   f.set_attr("/box", "y_top", s.top.y);
-  f.set_attr("/box", "d", s.box.d);
   f.set_attr("/box", "units", "m");
 
-  const auto& t = s.top;
-  const std::string tw = "/top_wall";
-  f.set_attr(tw, "y", t.y);
-  f.set_attr(tw, "x_offset", t.x_offset);
-  f.set_attr(tw, "z_offset", t.z_offset);
-  f.set_attr(tw, "vx", t.vx);
-  f.set_attr(tw, "vy", t.vy);
-  f.set_attr(tw, "vz", t.vz);
-  f.set_attr(tw, "mass", t.mass);
-  f.set_attr(tw, "applied_force", t.applied_force);
-  f.set_attr(tw, "drive", std::int64_t(t.drive));
-  f.set_attr(tw, "drive_speed", t.drive_speed);
-  f.set_attr(tw, "free_y", std::int64_t(t.free_y));
-  f.set_attr(tw, "free_z", std::int64_t(t.free_z));
-  f.set_attr(tw, "contact_fx", t.contact_fx);
-  f.set_attr(tw, "contact_fy", t.contact_fy);
-  f.set_attr(tw, "contact_fz", t.contact_fz);
-  f.set_attr(tw, "P0", s.overburden_pressure());
-  f.set_attr(tw, "units", "m, m/s, kg, N, Pa; drive 0 shear, 1 constant speed, 2 fixed");
+  fields::Writer wall(f, "/top_wall");
+  top_wall_fields(s.top, wall);
+  f.set_attr("/top_wall", "P0", s.overburden_pressure());
+  f.set_attr("/top_wall", "units", "m, m/s, kg, N, Pa; drive 0 shear, 1 constant speed, 2 fixed");
 
-  const auto& q = s.params;
-  f.set_attr("/params", "gravity", q.gravity);
-  f.set_attr("/params", "dt", q.dt);
-  f.set_attr("/params", "dt_fraction", q.dt_fraction);
-  f.set_attr("/params", "gamma_dot", q.gamma_dot);
-  f.set_attr("/params", "kappa", q.kappa);
-  f.set_attr("/params", "control", profile_control_name(q.control));
-  f.set_attr("/params", "control_gain", q.control_gain);
-  f.set_attr("/params", "control_integral", q.control_integral);
+  fields::Writer params(f, "/params");
+  params_fields(s.params, params);
+  f.set_attr("/params", "units", "gravity m/s^2, dt s, gamma_dot 1/s, skin m");
   f.write("/control/layer_integral", s.control_layer_integral(), "m (per layer across the gap, bottom first: time integral of its velocity error)");
   f.write("/control/layer_acceleration", s.control_layer_acceleration(), "m/s^2 (per layer: the control's acceleration at the last force evaluation)");
-  f.set_attr("/params", "skin", q.skin);
-  f.set_attr("/params", "flow_skin", std::int64_t(q.flow_skin));
-  f.set_attr("/params", "integrator", integrator_name(q.integrator));
-  f.set_attr("/params", "units", "gravity m/s^2, dt s, gamma_dot 1/s, skin m");
 
-  for (int k = 0; k < kNumKinds; ++k) {
-    const std::string name = kind_name(Kind(k));
-    f.set_attr("/material", "youngs_modulus_" + name, s.material.kind[k].youngs_modulus);
-    f.set_attr("/material", "poisson_" + name, s.material.kind[k].poisson);
-    f.set_attr("/material", "density_" + name, s.material.kind[k].density);
-  }
-  for (int c = 0; c < kNumPairClasses; ++c) {
-    const std::string name = pair_class_name(PairClass(c));
-    f.set_attr("/material", "restitution_" + name, s.material.pair[c].restitution);
-    f.set_attr("/material", "friction_" + name, s.material.pair[c].friction);
-  }
+  fields::Writer material(f, "/material");
+  material_fields(s.material, material);
   f.set_attr("/material", "units", "youngs_modulus Pa, density kg/m^3");
 
   f.set_attr("/clock", "time", s.time);
@@ -184,60 +215,14 @@ System read_state(const h5::File& f, const std::vector<std::string>& allowed_sta
   p.image_x.resize(n), p.image_z.resize(n);
   for (std::size_t k = 0; k < n; ++k) p.image_x[k] = images[2 * k], p.image_z[k] = images[2 * k + 1];
 
-  s.box.Lx = f.attr_double("/box", "Lx");
-  s.box.Lz = f.attr_double("/box", "Lz");
-  s.box.y_bottom = f.attr_double("/box", "y_bottom");
-  s.box.d = f.attr_double("/box", "d");
-
-  auto& t = s.top;
-  const std::string tw = "/top_wall";
-  t.y = f.attr_double(tw, "y");
-  t.x_offset = f.attr_double(tw, "x_offset");
-  t.z_offset = f.attr_double(tw, "z_offset");
-  t.vx = f.attr_double(tw, "vx");
-  t.vy = f.attr_double(tw, "vy");
-  t.vz = f.attr_double(tw, "vz");
-  t.mass = f.attr_double(tw, "mass");
-  t.applied_force = f.attr_double(tw, "applied_force");
-  t.drive = WallDrive(f.attr_int(tw, "drive"));
-  t.drive_speed = f.attr_double(tw, "drive_speed");
-  t.free_y = f.attr_int(tw, "free_y") != 0;
-  t.free_z = f.attr_int(tw, "free_z") != 0;
-  t.contact_fx = f.attr_double(tw, "contact_fx");
-  t.contact_fy = f.attr_double(tw, "contact_fy");
-  t.contact_fz = f.attr_double(tw, "contact_fz");
-
-  auto& q = s.params;
-  q.gravity = f.attr_double("/params", "gravity");
-  q.dt = f.attr_double("/params", "dt");
-  q.dt_fraction = f.attr_double("/params", "dt_fraction");
-  q.gamma_dot = f.attr_double("/params", "gamma_dot");
-  q.kappa = f.attr_double("/params", "kappa");
-  // Files from before the layer control used the drag.
-  if (f.has_attr("/params", "control")) {
-    q.control = parse_profile_control(f.attr_string("/params", "control"));
-    q.control_gain = f.attr_double("/params", "control_gain");
-    q.control_integral = f.attr_double("/params", "control_integral");
-  } else {
-    q.control = ProfileControl::Drag;
-  }
-  q.skin = f.attr_double("/params", "skin");
-  // Files from before the shear-field criterion go on with it, from a field of zero strain
-  // (a list built at their build positions is then checked as by the plain criterion).
-  q.flow_skin = !f.has_attr("/params", "flow_skin") || f.attr_int("/params", "flow_skin") != 0;
-  q.integrator = parse_integrator(f.attr_string("/params", "integrator"));
-
-  for (int k = 0; k < kNumKinds; ++k) {
-    const std::string name = kind_name(Kind(k));
-    s.material.kind[k].youngs_modulus = f.attr_double("/material", "youngs_modulus_" + name);
-    s.material.kind[k].poisson = f.attr_double("/material", "poisson_" + name);
-    s.material.kind[k].density = f.attr_double("/material", "density_" + name);
-  }
-  for (int c = 0; c < kNumPairClasses; ++c) {
-    const std::string name = pair_class_name(PairClass(c));
-    s.material.pair[c].restitution = f.attr_double("/material", "restitution_" + name);
-    s.material.pair[c].friction = f.attr_double("/material", "friction_" + name);
-  }
+  fields::Reader box(f, "/box");
+  box_fields(s.box, box);
+  fields::Reader wall(f, "/top_wall");
+  top_wall_fields(s.top, wall);
+  fields::Reader params(f, "/params");
+  params_fields(s.params, params);
+  fields::Reader material(f, "/material");
+  material_fields(s.material, material);
 
   s.time = f.attr_double("/clock", "time");
   s.step_count = std::uint64_t(f.attr_int("/clock", "step"));
