@@ -36,15 +36,16 @@ double System::elastic_energy() const {
     const double s = std::sqrt(rstar * ov);
     return (8.0 / 15.0) * L.youngs_star * s * ov * ov + 0.5 * 8.0 * L.shear_star * s * xi2;
   };
-  for (std::size_t q = 0; q < pairs_.size(); ++q) {
-    const auto a = pairs_.i[q], b = pairs_.j[q];
-    const double dx = p.x[a] - p.x[b] + pairs_.shift_x[q], dy = p.y[a] - p.y[b],
-                 dz = p.z[a] - p.z[b] + pairs_.shift_z[q];
+  const PairTable& P = list_.pairs();
+  for (std::size_t q = 0; q < P.size(); ++q) {
+    const auto a = P.i[q], b = P.j[q];
+    const double dx = p.x[a] - p.x[b] + P.shift_x[q], dy = p.y[a] - p.y[b],
+                 dz = p.z[a] - p.z[b] + P.shift_z[q];
     const double ov = p.radius[a] + p.radius[b] - std::sqrt(dx * dx + dy * dy + dz * dz);
     if (ov > 0) {
-      const double xi2 = pairs_.xi_x[q] * pairs_.xi_x[q] + pairs_.xi_y[q] * pairs_.xi_y[q] +
-                         pairs_.xi_z[q] * pairs_.xi_z[q];
-      e += spring(laws_[pairs_.law[q]], pairs_.radius_star[q], ov, xi2);
+      const double xi2 = P.xi_x[q] * P.xi_x[q] + P.xi_y[q] * P.xi_y[q] +
+                         P.xi_z[q] * P.xi_z[q];
+      e += spring(laws_[P.law[q]], P.radius_star[q], ov, xi2);
     }
   }
   for (std::size_t k = 0; k < p.size(); ++k) {

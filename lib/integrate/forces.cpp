@@ -17,7 +17,7 @@ using kernel::pair_forces;
 void System::compute_forces() { evaluate_forces(false, true); }
 
 void System::size_packed_storage() {
-  const std::size_t nslots = pairs_.order.size();
+  const std::size_t nslots = list_.pairs().order.size();
   if (packed_position_.size() != nslots + 2) {
     packed_position_.resize(nslots + 2);
     packed_motion_.resize(nslots + 2);
@@ -27,7 +27,7 @@ void System::size_packed_storage() {
 }
 
 void System::prepare_forces() {
-  const std::size_t n = particles.size(), nslots = pairs_.order.size();
+  const std::size_t n = particles.size(), nslots = list_.pairs().order.size();
   if (nslots != n)
     throw Error("the neighbour list is out of date: " + std::to_string(n) + " particles, " +
                 std::to_string(nslots) + " in the list (call initialise() after adding particles)");
@@ -46,7 +46,7 @@ void System::forces_in_region(bool kick, bool pack, double& max_pair_ratio, doub
   const Integrator scheme = params.integrator;
   const int threads = params.threads;
   const double half = 0.5 * dt;
-  auto& P = pairs_;
+  auto& P = list_.pairs();
   const std::size_t npairs = P.size();
   const std::size_t nslots = P.order.size();
   SlotSum* const sums = slot_sums_.data();

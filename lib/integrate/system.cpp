@@ -72,9 +72,12 @@ void System::set_timestep_fraction(double fraction) {
 double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double dt, double lo[3],
                              double hi[3]) {
   auto& p = particles;
-  const std::uint32_t* order = pairs_.order.data();
+  const std::uint32_t* order = list_.pairs().order.data();
   const double tvx = top.vx, tvy = top.vy, tvz = top.vz;
-  const double strain = affine_strain_, y0 = affine_y0_;
+  const double strain = list_.strain(), y0 = list_.y0();
+  const double* build_x = list_.build_x().data();
+  const double* build_y = list_.build_y().data();
+  const double* build_z = list_.build_z().data();
   double worst = 0;
   double lx = lo[0], ly = lo[1], lz = lo[2], hx = hi[0], hy = hi[1], hz = hi[2];
   for (std::size_t s = s0; s < s1; ++s) {
@@ -83,8 +86,8 @@ double System::kick_and_pack(std::size_t s0, std::size_t s1, double half, double
     packed_position_[s] = {p.x[k], p.y[k], p.z[k], p.radius[k]};
     packed_motion_[s] = {p.vx[k], p.vy[k], p.vz[k], 0.0, p.wx[k], p.wy[k], p.wz[k], 0.0};
     // The displacement since the build relative to the shear field.
-    const double dx = (p.x[k] - build_x_[k]) - strain * (build_y_[k] - y0);
-    const double dy = p.y[k] - build_y_[k], dz = p.z[k] - build_z_[k];
+    const double dx = (p.x[k] - build_x[k]) - strain * (build_y[k] - y0);
+    const double dy = p.y[k] - build_y[k], dz = p.z[k] - build_z[k];
     worst = std::max(worst, dx * dx + dy * dy + dz * dz);
     lx = std::min(lx, dx), ly = std::min(ly, dy), lz = std::min(lz, dz);
     hx = std::max(hx, dx), hy = std::max(hy, dy), hz = std::max(hz, dz);
@@ -107,27 +110,21 @@ void System::step() {
   top.x_offset += top.vx * dt;
   top.z_offset += top.vz * dt;
   // The shear field moves the top lattice with the wall (its particles move vx dt).
-  if (params.flow_skin && affine_height_ > 0) affine_strain_ += top.vx * dt / affine_height_;
+  if (params.flow_skin) list_.shear(top.vx * dt);
 
   // The particles' half kick and drift (the top wall's particles move with it), the
   // largest displacement since the neighbour build and the packed copies for the pair
   // kernel, in one pass in the list's cell order (so that each thread keeps to its own
   // part of the bed for the whole step).
-  const bool list_current = build_x_.size() == n && pairs_.order.size() == n;
+  const bool list_current = list_.current(n);
   bool rebuild = !list_current, forces_done = false;
   const double inf = std::numeric_limits<double>::infinity();
   if (list_current) {
     size_packed_storage();
-    const double allowance = affine_skin_allowance(affine_strain_, reach_max_, params.skin);
-    const double a2 = allowance * allowance;
-    // Whether the list still holds every pair that can touch: the largest displacement
-    // since the build within the allowance, or, since a common translation u of all
-    // particles changes no separation and the bound holds for d_i - u as well, half the
-    // diagonal of the box that holds every d_i within it (u its centre).
+    // Whether the list still holds every pair that can touch (the rebuild policy,
+    // integrate/verlet_list.hpp).
     auto holds = [&](double worst, const double lo[3], const double hi[3]) {
-      double box2 = 0;
-      for (int c = 0; c < 3; ++c) box2 += 0.25 * (hi[c] - lo[c]) * (hi[c] - lo[c]);
-      return allowance > 0 && (worst <= a2 || (params.flow_skin && box2 <= a2));
+      return list_.holds(worst, lo, hi, params.skin, params.flow_skin);
     };
     if (params.threads <= 1) {
       double lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};

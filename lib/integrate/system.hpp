@@ -15,6 +15,7 @@
 #include "neighbour/neighbour_search.hpp"
 #include "neighbour/pair_table.hpp"
 #include "integrate/profile_control.hpp"
+#include "integrate/verlet_list.hpp"
 
 namespace percola {
 
@@ -134,12 +135,13 @@ class System {
   // neighbour build, u = strain (y_build - y0) e_x, from the bottom lattice's mean height y0
   // to the top lattice's (the rate is the top wall's x speed over that height). Zero
   // without walls to define it.
-  double affine_strain() const { return affine_strain_; }
-  double affine_height() const { return affine_height_; }
-  const std::vector<double>& build_x() const { return build_x_; }
-  const std::vector<double>& build_y() const { return build_y_; }
-  const std::vector<double>& build_z() const { return build_z_; }
-  const PairTable& pairs() const { return pairs_; }
+  double affine_strain() const { return list_.strain(); }
+  double affine_height() const { return list_.height(); }
+  const std::vector<double>& build_x() const { return list_.build_x(); }
+  const std::vector<double>& build_y() const { return list_.build_y(); }
+  const std::vector<double>& build_z() const { return list_.build_z(); }
+  const PairTable& pairs() const { return list_.pairs(); }
+  const VerletList& verlet_list() const { return list_; }
   const PlaneContacts& planes() const { return planes_; }
   PlaneContacts& planes_mut() { return planes_; }
 
@@ -171,6 +173,7 @@ class System {
 
  private:
   void rebuild_neighbours();
+  NeighbourGeometry neighbour_geometry() const;
   // The layer control's accelerations for this step's force evaluation, from the state at
   // the step's start (serial and in index order, so the same for every thread count).
   void update_layer_control();
@@ -203,11 +206,8 @@ class System {
   void kick_top_wall(double half);
   void drive_top_wall();
   void sum_top_wall_reaction();
-  void build_from(const std::vector<double>& xb, const std::vector<double>& yb,
-                  const std::vector<double>& zb);
   void sync_top_particles();
   void derive_laws();
-  void transfer_histories();
 
   // The particles as the pair kernel reads them, copied at every force evaluation in the
   // pair list's cell order (PairTable::order), each in one or two cache lines; two more
@@ -247,9 +247,7 @@ class System {
     double worst = 0, lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
   };
   std::vector<KickPart> kick_parts_;
-  // The top wall's particles (index order) at the build, and whether the last force
-  // evaluation found a particle on the top plane.
-  std::vector<std::uint32_t> top_members_;
+  // Whether the last force evaluation found a particle on the top plane.
   struct Flag {  // set by any thread; copied with the System
     std::atomic<bool> value{false};
     Flag() = default;
@@ -264,20 +262,11 @@ class System {
   std::vector<std::uint16_t> slot_owner_;
   std::vector<std::uint32_t> slot_tail_;
   std::vector<std::uint8_t> pair_owned_;  // bit 0: the i slot, bit 1: the j slot
-  std::uint64_t list_version_ = 0, parts_list_ = 0;
+  std::uint64_t parts_list_ = 0;
   int parts_threads_ = 0;
   std::vector<PackedMotion> packed_motion_;
-  PairTable pairs_;
+  VerletList list_;
   PlaneContacts planes_;
-  std::vector<double> build_x_, build_y_, build_z_;
-  double affine_strain_ = 0, affine_y0_ = 0, affine_height_ = 0, reach_max_ = 0;
-  // Rebuild scratch, kept so that rebuilds in the step loop do not allocate: the previous
-  // list (for its histories), the ids the list was built with, the previous list's
-  // contacts grouped by their first particle, and the cell search's buffers.
-  PairTable old_pairs_;
-  std::vector<std::uint64_t> built_ids_;
-  std::vector<std::uint32_t> old_head_, old_fill_, old_index_;
-  NeighbourWorkspace search_;
 };
 
 // Moves the bounds f (fractions of a list, 0 = f[0] <= ... <= f[T] = 1, one range per

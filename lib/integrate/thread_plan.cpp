@@ -38,8 +38,8 @@ void bounds_of(const std::vector<double>& f, std::size_t size, std::vector<std::
 }  // namespace
 
 void System::partition_for_threads(int threads) {
-  const PairTable& P = pairs_;
-  if (parts_threads_ == threads && parts_list_ == list_version_) return;
+  const PairTable& P = list_.pairs();
+  if (parts_threads_ == threads && parts_list_ == list_.version()) return;
   const std::size_t npairs = P.size(), nslots = P.order.size(), T = std::size_t(threads);
   if (parts_threads_ != threads) {
     thread_times_.assign(T, ThreadTimes{});
@@ -76,7 +76,7 @@ void System::partition_for_threads(int threads) {
     for (std::size_t q = pair_bounds_[t]; q < pair_bounds_[t + 1]; ++q)
       pair_owned_[q] =
           std::uint8_t((slot_owner_[P.slot_i[q]] == t ? 1u : 0u) | (slot_owner_[P.slot_j[q]] == t ? 2u : 0u));
-  parts_threads_ = threads, parts_list_ = list_version_;
+  parts_threads_ = threads, parts_list_ = list_.version();
 }
 
 }  // namespace percola

@@ -23,10 +23,10 @@ void System::drive_top_wall() {
 
 void System::sync_top_particles() {
   auto& p = particles;
-  const bool listed = build_x_.size() == p.size();  // top_members_ is that of these particles
-  const std::size_t count = listed ? top_members_.size() : p.size();
+  const bool listed = list_.built_for(p.size());  // its top members are these particles'
+  const std::size_t count = listed ? list_.top_members().size() : p.size();
   for (std::size_t e = 0; e < count; ++e) {
-    const std::size_t k = listed ? top_members_[e] : e;
+    const std::size_t k = listed ? list_.top_members()[e] : e;
     if (p.kind_of(k) != Kind::TopWall) continue;
     p.vx[k] = top.vx;
     p.vy[k] = top.vy;
@@ -43,10 +43,10 @@ void System::sum_top_wall_reaction() {
   // which change no sum here (one that starts at +0 and adds no -0 never is -0), so
   // then only the wall's particles are visited.
   double bx = 0, by = 0, bz = 0;
-  const bool listed = build_x_.size() == n && !top_plane_touched_.value.load(std::memory_order_relaxed);
-  const std::size_t count = listed ? top_members_.size() : n;
+  const bool listed = list_.built_for(n) && !top_plane_touched_.value.load(std::memory_order_relaxed);
+  const std::size_t count = listed ? list_.top_members().size() : n;
   for (std::size_t e = 0; e < count; ++e) {
-    const std::size_t k = listed ? top_members_[e] : e;
+    const std::size_t k = listed ? list_.top_members()[e] : e;
     if (p.kind_of(k) == Kind::TopWall) {
       bx += p.fx[k], by += p.fy[k], bz += p.fz[k];
     } else if (is_integrated(p.kind_of(k))) {
