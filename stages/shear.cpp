@@ -34,7 +34,9 @@ int main(int argc, char** argv) {
   app.add_option("--in", in, "equilibrated bed checkpoint (stage equilibrate, prepare or shear-checkpoint)")->required();
   app.add_option("--out", out, "output file (.h5)")->required();
   app.add_option("--R", o.size_ratio, "size ratio d/d_f, from 1.5 to 50")->capture_default_str()->check(between(1.5, 50));
-  app.add_option("--coupling", coupling, "two-way (fines push back on the bed) or tracer (sub-cycled, no reaction)")
+  app.add_option("--coupling", coupling, "two-way (fines push back on the bed; the whole bed at the fine's timestep), tracer (fines sub-cycled "
+                 "against the bed's motion, no reaction on it) or subcycled (fines and the bed particles they may touch "
+                 "sub-cycled together, the fine-bed forces on both; the bed at its own timestep)")
       ->check(CLI::IsMember(percolation::kCouplingNames.names()))->capture_default_str();
   app.add_option("--passes", o.passes, "stop after this many fines reached the bottom of the band (0: by time only)")->capture_default_str()->check(between(0, 1e8));
   app.add_option("--max-time", o.max_time, "stop after this much simulated time (s)")->capture_default_str()->check(positive(1e6));
@@ -159,11 +161,11 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "percola-shear: warning: no fine entered the band, v_p is undefined (NaN)\n");
     const double fine_bound =
         overlap_bound > 0 ? overlap_bound : default_fine_overlap_bound(run->system(), run->fine_radius());
-    if (summary.max_fine_overlap_ratio > fine_bound)
+    if (summary.coupling == "tracer" && summary.max_fine_overlap_ratio > fine_bound)
       std::fprintf(stderr,
                    "percola-shear: warning: tracer fines were pressed to an overlap of %.3g of their radius (a "
                    "fine contact's bound: %.3g) in closing throats: the tracer neglects their reaction on the bed; "
-                   "compare with --coupling two-way at this R\n",
+                   "compare with --coupling subcycled or two-way at this R\n",
                    summary.max_fine_overlap_ratio, fine_bound);
     std::cout << summary_json(summary) << std::endl;
   });

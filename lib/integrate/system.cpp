@@ -100,17 +100,7 @@ void System::step() {
   auto& p = particles;
   const std::size_t n = p.size();
   const double dt = params.dt, half = 0.5 * dt;
-  if (params.control == ProfileControl::Layer) update_layer_control();
-
-  // The top wall (free in y and z): half a kick from the forces of the last evaluation;
-  // its x velocity is prescribed; then it moves a whole step.
-  kick_top_wall(half);
-  drive_top_wall();
-  top.y += top.vy * dt;
-  top.x_offset += top.vx * dt;
-  top.z_offset += top.vz * dt;
-  // The shear field moves the top lattice with the wall (its particles move vx dt).
-  if (params.flow_skin) list_.shear(top.vx * dt);
+  start_step(half, dt);
 
   // The particles' half kick and drift (the top wall's particles move with it), the
   // largest displacement since the neighbour build and the packed copies for the pair
@@ -176,6 +166,52 @@ void System::step() {
   kick_top_wall(half);
   sync_top_particles();
   time += dt;
+  ++step_count;
+}
+
+void System::start_step(double half, double dt) {
+  if (params.control == ProfileControl::Layer) update_layer_control();
+  // The top wall (free in y and z): half a kick from the forces of the last evaluation;
+  // its x velocity is prescribed; then it moves a whole step.
+  kick_top_wall(half);
+  drive_top_wall();
+  top.y += top.vy * dt;
+  top.x_offset += top.vx * dt;
+  top.z_offset += top.vz * dt;
+  // The shear field moves the top lattice with the wall (its particles move vx dt).
+  if (params.flow_skin) list_.shear(top.vx * dt);
+}
+
+void System::begin_step() {
+  auto& p = particles;
+  const double dt = params.dt, half = 0.5 * dt;
+  start_step(half, dt);
+  for (std::size_t k = 0; k < p.size(); ++k) verlet::pre_force(p, k, p.kind_of(k), half, dt, top.vx, top.vy, top.vz);
+}
+
+void System::end_step() {
+  const auto& p = particles;
+  const std::size_t n = p.size();
+  bool rebuild = !list_.current(n);
+  if (!rebuild) {
+    // The displacements since the build relative to the shear field, as kick_and_pack()
+    // measures them, of the positions as they are now.
+    const double inf = std::numeric_limits<double>::infinity();
+    double worst = 0, lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
+    const double strain = list_.strain(), y0 = list_.y0();
+    const auto &bx = list_.build_x(), &by = list_.build_y(), &bz = list_.build_z();
+    for (std::size_t k = 0; k < n; ++k) {
+      const double d[3] = {(p.x[k] - bx[k]) - strain * (by[k] - y0), p.y[k] - by[k], p.z[k] - bz[k]};
+      worst = std::max(worst, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], d[c]), hi[c] = std::max(hi[c], d[c]);
+    }
+    rebuild = !list_.holds(worst, lo, hi, params.skin, params.flow_skin);
+  }
+  if (rebuild) rebuild_neighbours();
+  evaluate_forces(true, true);
+  kick_top_wall(0.5 * params.dt);
+  sync_top_particles();
+  time += params.dt;
   ++step_count;
 }
 

@@ -106,6 +106,15 @@ class System {
 
   // One velocity-Verlet step.
   void step();
+  // The same step in two halves, for a coupling that moves particles in between (the
+  // sub-cycled fines, percolation/tracer.hpp): begin_step() gives every integrated particle
+  // half a kick from its stored force and drifts it a whole step (the top wall and its
+  // particles moved with it); end_step() rebuilds the neighbour list if the displacements
+  // since its build, as they are then, may have used up the skin, evaluates the forces and
+  // gives the second half kick. begin_step(); end_step() is step() to rounding (not bit for
+  // bit: the packing and the threads' fused pass are left out).
+  void begin_step();
+  void end_step();
   void run(std::uint64_t n) {
     for (std::uint64_t k = 0; k < n; ++k) step();
   }
@@ -177,6 +186,9 @@ class System {
   // The layer control's accelerations for this step's force evaluation, from the state at
   // the step's start (serial and in index order, so the same for every thread count).
   void update_layer_control();
+  // The start of a step before the particles move: the layer control's update, the top
+  // wall's half kick, prescribed x velocity and move, and the shear field's advance.
+  void start_step(double half, double dt);
   // The control's body force as the force loop and control_force_x() apply it.
   ControlField control_field() const;
   // Forces from the current state; with `kick`, also the second half kick of the

@@ -339,6 +339,11 @@ void ShearRun::advance() {
     start_.capture(s_);
     s_.step();
     tracer_.advance(s_, start_);
+  } else if (options_.coupling == Coupling::Subcycled) {
+    start_.capture(s_);
+    s_.begin_step();
+    tracer_.subcycle(s_, start_);
+    s_.end_step();
   } else {
     s_.step();
   }
@@ -487,7 +492,7 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.n_inside_at_end = r.n_inside_at_end;
   m.n_trap_events = r.n_trap_events;
   m.simulated_time = elapsed();
-  if (options_.coupling == Coupling::Tracer) {
+  if (options_.coupling != Coupling::TwoWay) {
     m.max_fine_overlap_ratio = tracer_.stats().max_overlap_ratio;
   } else {
     // Two-way fines are System particles: their contacts are in the System's statistic.
@@ -575,7 +580,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "contact_rms_sum", contact_rms_sum_);
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
-  if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
+  if (options_.coupling != Coupling::TwoWay) tracer_.write(f, "/tracer", s_);
   if (trajectory_.enabled()) trajectory_.write_state(f, g + "/trajectory");
 }
 
@@ -614,7 +619,7 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   r.contact_rms_sum_ = f.attr_double(g, "contact_rms_sum");
   r.measurement_.read(f, g + "/measurement");
   const std::size_t n = std::size_t(o.active_fines);
-  if (o.coupling == Coupling::Tracer) {
+  if (o.coupling != Coupling::TwoWay) {
     r.tracer_.read(f, "/tracer", r.s_);
     if (r.tracer_.size() != n) throw Error(f.path() + ": the tracer holds a different number of fines");
   } else {
@@ -640,7 +645,7 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
 
 void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   write_state(f, s_);
-  if (options_.coupling == Coupling::Tracer) tracer_.write(f, "/tracer", s_);
+  if (options_.coupling != Coupling::TwoWay) tracer_.write(f, "/tracer", s_);
   const Results r = results();
   write_pass_records(f, "/passes", r.passes);
   // /trapping/duration: the events mean_trap_time averages (released, started inside the
@@ -706,7 +711,7 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   f.set_attr("/statistics", "band_low", ms.band_low);
   f.set_attr("/statistics", "band_high", ms.band_high);
   f.set_attr("/statistics", "units", "v_rms_stderr m/s; band fractions of h");
-  if (options_.coupling == Coupling::Tracer) {
+  if (options_.coupling != Coupling::TwoWay) {
     f.set_attr("/tracer", "substeps_per_bed_step", tracer_.substeps());
   }
   trajectory_.write_output(f, s_.particles, fine_radius_);

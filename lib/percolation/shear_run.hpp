@@ -8,6 +8,9 @@
 //   whole System steps at the fine's timestep (the smallest integrated particle's).
 // - tracer: the bed steps alone at its own timestep; the fines are sub-cycled against it
 //   (tracer.hpp), feel it and do not act on it.
+// - subcycled: the bed steps at its own timestep; the fines and the bed particles they may
+//   touch are sub-cycled together inside each bed step, the fine-bed forces acting on both
+//   (subcycled.cpp). The fines are kept as the tracer's.
 // Insertion (docs/model.md, "Fines"): centre 1.01 fine radii below the top plane, at a uniformly
 // random (x, z) (the System's generator) where the fine overlaps no bed or wall particle,
 // x velocity the top wall's prescribed one, no vertical or spanwise velocity, no spin.
@@ -27,8 +30,9 @@
 
 namespace percola::percolation {
 
-enum class Coupling { TwoWay, Tracer };
-inline constexpr NameTable<Coupling, 2> kCouplingNames{"coupling", {{{Coupling::TwoWay, "two-way"}, {Coupling::Tracer, "tracer"}}}};
+enum class Coupling { TwoWay, Tracer, Subcycled };
+inline constexpr NameTable<Coupling, 3> kCouplingNames{
+    "coupling", {{{Coupling::TwoWay, "two-way"}, {Coupling::Tracer, "tracer"}, {Coupling::Subcycled, "subcycled"}}}};
 inline const char* coupling_name(Coupling c) { return kCouplingNames.name(c); }
 inline Coupling parse_coupling(const std::string& name) { return kCouplingNames.parse(name); }
 

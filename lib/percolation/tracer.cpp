@@ -100,17 +100,13 @@ void carry_histories(const std::vector<FineNeighbour>& old_list, std::vector<Fin
     if (a < old_list.size() && old_list[a].bed == e.bed && old_list[a].touching) {
       e.tangential_history = old_list[a].tangential_history;
       e.touching = true;
+      e.reaction_force = old_list[a].reaction_force;
+      e.reaction_torque = old_list[a].reaction_torque;
     }
   }
 }
 
 }  // namespace
-
-struct TracerFines::StepKinematics {
-  double dt = 0;          // the bed step (s)
-  double Lx = 0, Lz = 0;
-  double bed_bound = 0;   // bound on any particle's distance from its list reference (m)
-};
 
 void TracerFines::refresh_laws(const System& s) {
   laws_.assign(kNumKinds, LawFactors{});
@@ -611,6 +607,18 @@ void TracerFines::write(h5::File& f, const std::string& g, const System& s) cons
   f.write(g + "/neighbours/period", period, "1 (periods between unwrapped positions, x z)", {m, 2});
   f.write(g + "/neighbours/touching", touching, "1");
   f.write(g + "/neighbours/tangential_history", xi, "m", {m, 3});
+  if (coupled_) {
+    std::vector<double> reaction, top_reaction;
+    for (std::size_t k = 0; k < n; ++k) {
+      for (const auto& e : neighbours[k])
+        for (const Vec3d& v : {e.reaction_force, e.reaction_torque}) reaction.insert(reaction.end(), {v.x, v.y, v.z});
+      const Vec3d& t = top_plane[k].reaction_force;
+      top_reaction.insert(top_reaction.end(), {t.x, t.y, t.z});
+    }
+    f.write(g + "/neighbours/reaction", reaction, "N, N m (force, torque on the bed particle at the last sub-step)", {m, 6});
+    f.write(g + "/top_plane_reaction", top_reaction, "N (on the top wall body at the last sub-step)", {n, 3});
+  }
+  f.set_attr(g, "coupled", std::int64_t(coupled_));
 
   const std::size_t nb = bed_ref_x_.size();
   f.write(g + "/bed_reference_position", triple(bed_ref_x_, bed_ref_y_, bed_ref_z_), "m", {nb, 3});
@@ -688,6 +696,22 @@ void TracerFines::read(const h5::File& f, const std::string& g, const System& s)
     nb.touching = touching[e] != 0;
     nb.tangential_history = {xi[3 * e], xi[3 * e + 1], xi[3 * e + 2]};
     neighbours[std::size_t(owner[e])].push_back(nb);
+  }
+  coupled_ = f.has_attr(g, "coupled") && f.attr_int(g, "coupled") != 0;
+  if (coupled_) {
+    const auto reaction = f.read_doubles(g + "/neighbours/reaction");
+    const auto top_reaction = f.read_doubles(g + "/top_plane_reaction");
+    if (reaction.size() != 6 * m || top_reaction.size() != 3 * n)
+      throw Error(f.path() + ": inconsistent sub-cycled reactions");
+    std::size_t e = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      for (auto& nb : neighbours[k]) {
+        nb.reaction_force = {reaction[6 * e], reaction[6 * e + 1], reaction[6 * e + 2]};
+        nb.reaction_torque = {reaction[6 * e + 3], reaction[6 * e + 4], reaction[6 * e + 5]};
+        ++e;
+      }
+      top_plane[k].reaction_force = {top_reaction[3 * k], top_reaction[3 * k + 1], top_reaction[3 * k + 2]};
+    }
   }
 
   split("/bed_reference_position", bed_ref_x_, bed_ref_y_, bed_ref_z_);

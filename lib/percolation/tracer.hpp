@@ -58,11 +58,15 @@ struct FineNeighbour {
   std::int32_t period_x = 0, period_z = 0;
   Vec3d tangential_history;  // m; the fine is i, the bed particle j
   bool touching = false;
+  // Sub-cycled coupling: the contact's force and torque on the bed particle at the last
+  // sub-step (N, N m; zero for the tracer and out of contact).
+  Vec3d reaction_force, reaction_torque;
 };
 
 struct PlaneHistory {
   Vec3d tangential_history;
   bool touching = false;
+  Vec3d reaction_force;  // sub-cycled coupling, top plane: the force on the top wall body (N)
 };
 
 struct TracerStatistics {
@@ -96,6 +100,16 @@ class TracerFines {
   // Advances every fine through the bed step that `s` has just taken from `start`.
   void advance(const System& s, const BedStepStart& start);
 
+  // The sub-cycled coupling (percolation/subcycled.cpp; docs/model.md, "Fines"), called
+  // between s.begin_step() and s.end_step(), `start` the state before begin_step(): the
+  // fines and the bed particles in their neighbour lists (their partners) are sub-stepped
+  // together through the bed step, the fine-bed forces acting on both sides (impulse
+  // multiple time stepping: the bed-bed forces kick at the bed step, the fine-bed ones at
+  // every sub-step); the partners' final states replace their drift, and the top wall body
+  // takes the reactions of the fines that touch it.
+  void subcycle(System& s, const BedStepStart& start);
+  bool coupled() const { return coupled_; }
+
   double fine_dt() const { return fine_dt_; }
   std::int64_t substeps() const { return substeps_; }
   double skin() const { return skin_; }
@@ -107,7 +121,11 @@ class TracerFines {
   void read(const h5::File& f, const std::string& group, const System& s);
 
  private:
-  struct StepKinematics;
+  struct StepKinematics {
+    double dt = 0;          // the bed step (s)
+    double Lx = 0, Lz = 0;
+    double bed_bound = 0;   // bound on any particle's distance from its list reference (m)
+  };
   void build_lists(const System& s);
   void emergency_build(std::size_t k, const System& s, const BedStepStart& start,
                        const StepKinematics& kin, double frac, double extra_reach);
@@ -115,6 +133,10 @@ class TracerFines {
   double compute_force(std::size_t k, const System& s, const BedStepStart& start,
                        const StepKinematics& kin, double frac_end, double frac_mid);
   double bed_path_bound(const System& s, const BedStepStart& start) const;
+  // subcycle()'s forces on fine k at the end of its sub-step `frac` of the bed step, the
+  // reactions stored with its contacts; returns its largest overlap ratio.
+  double coupled_force(std::size_t k, const System& s, const BedStepStart& start, const StepKinematics& kin,
+                       double frac);
   void refresh_laws(const System& s);
 
   double fine_dt_ = 0;
@@ -135,6 +157,13 @@ class TracerFines {
     std::vector<FineNeighbour> list;
   } grid_;
   TracerStatistics stats_;
+  // Sub-cycled coupling: whether subcycle() has run (the reactions then travel in
+  // checkpoints), its partners (System indices, the order they were found in) and each
+  // System particle's slot among them (-1: none), their fast forces and torques.
+  bool coupled_ = false;
+  std::vector<std::uint32_t> partners_;
+  std::vector<std::int32_t> partner_slot_;
+  std::vector<double> pfx_, pfy_, pfz_, ptx_, pty_, ptz_;
   // bed_path_bound()'s maxima at the end of the last bed step it saw (the System's step
   // count then, and the list build they are measured from): the next step's start values,
   // so that each step measures only its end.

@@ -13,7 +13,8 @@ seconds, `--resume` continues from it, and a finished run removes it.
    output's, and write:<last> (the final write), and sidecar_write:1 and sidecar_renamed:1
    (the first viewer sidecar, OUT.ckpt.xdmf), and for shear, which records a trajectory of the
    fines and the bed (--trajectory-every, an append-only store beside the checkpoint),
-   trajectory_write:1 and :3 (half-way through an append to the store) -- the stage is killed there (exit -9), rerun
+   trajectory_write:1 and :3 (half-way through an append to the store), and for shear with the
+   sub-cycled coupling renamed:2 and a step in mid-run -- the stage is killed there (exit -9), rerun
    with the same command (it must exit 0), and its output must equal the reference: every
    dataset bit-identical (dtype, shape, bytes) and every attribute identical except
    wall_seconds, slurm_job_id, slurm_step_id and resumed on the root and /summary. No
@@ -401,6 +402,18 @@ def main():
         tally.record(f"at least {MIN_KILL_POINTS} kill points exercised over the three stages, all identical",
                      [] if total["kill points"] >= MIN_KILL_POINTS and total["identical"] == total["kill points"]
                      else [f"{total['kill points']} exercised, {total['identical']} identical"])
+
+        # The sub-cycled coupling (its fines' reactions travel in the checkpoint): killed after
+        # its second checkpoint and in mid-run, resumed, equal to its uninterrupted run.
+        sub = Stage("shear", os.path.join(root, "shear_subcycled"),
+                    [a if a != "tracer" else "subcycled" for a in stages[2].physics_args], beds["eq"])
+        os.makedirs(ref_dir + "_subcycled")
+        sub_ref = make_reference(tally, sub, ref_dir + "_subcycled")
+        if sub_ref:
+            counts = {"kill points": 0, "identical": 0}
+            for fault in ("renamed:2", f"step:{max(2, (clock_step(sub_ref) - clock_step(beds['eq'])) // 2)}"):
+                kill_point(tally, sub, sub_ref, fault, counts, required=True)
+            print(f"shear (subcycled): kill points: {counts['kill points']}, identical: {counts['identical']}", flush=True)
 
         prepare, equilibrate, shear = stages
         # (a) a changed physics option
