@@ -183,26 +183,13 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   for (auto& point : first) point = find_insertion_point(s_, fine_radius_, s_.rng);
   const double vx0 = wall_x_velocity();
 
-  if (o.coupling == Coupling::TwoWay) {
-    std::uint64_t id = s_.particles.next_id();
-    for (const auto& point : first)
-      fine_index_.push_back(s_.particles.add(id++, Kind::Fine, fine_radius_, fine_mass_, point.x,
-                                             point.y, point.z, vx0, 0, 0));
-    s_.set_timestep_fraction(fraction);  // now the fine's Rayleigh time sets it
-    s_.initialise(false);
-    for (auto k : fine_index_) s_.particles.fy[k] = -fine_mass_ * g;  // overlapping nothing
-  } else {
-    s_.set_timestep_fraction(fraction);
-    s_.initialise(false);
-    const auto& fm = mat.kind[int(Kind::Fine)];
-    const double fine_dt = fraction * rayleigh_time(fine_radius_, fine_density_, fm.youngs_modulus, fm.poisson);
-    // The skin covers several bed steps of the fastest bed motion (the top wall's).
-    const double fast = q.gamma_dot * s_.gap() + std::sqrt(g * d);
-    const double skin = std::max(o.fine_skin * d, 10 * fast * q.dt);
-    tracer_.configure(s_, n, fine_radius_, fine_mass_, fine_dt, skin, o.interpolation);
-    for (std::size_t k = 0; k < n; ++k)
-      tracer_.place(k, first[k].x, first[k].y, first[k].z, vx0, 0, 0, g);
-  }
+  FineSetup setup;
+  setup.radius = fine_radius_, setup.mass = fine_mass_, setup.density = fine_density_;
+  setup.skin = o.fine_skin, setup.interpolation = o.interpolation;
+  std::vector<Vec3d> at;
+  for (const auto& point : first) at.push_back({point.x, point.y, point.z});
+  fines_ = make_fines(o.coupling);
+  fines_->start(s_, at, vx0, fraction, setup);
 
   MeasurementSettings m;
   m.band_low = o.band_low;
@@ -252,38 +239,25 @@ void ShearRun::band_limits(double& lo, double& hi) const {
   hi = s_.box.y_bottom + options_.band_high * h;
 }
 
-double ShearRun::fine_y(std::size_t k) const {
-  return options_.coupling == Coupling::TwoWay ? s_.particles.y[fine_index_[k]] : tracer_.y[k];
-}
+double ShearRun::fine_y(std::size_t k) const { return fines_->position(s_, k).y; }
 
-double ShearRun::fine_vy(std::size_t k) const {
-  return options_.coupling == Coupling::TwoWay ? s_.particles.vy[fine_index_[k]] : tracer_.vy[k];
-}
+double ShearRun::fine_vy(std::size_t k) const { return fines_->vy(s_, k); }
 
-Vec3d ShearRun::fine_position(std::size_t k) const {
-  if (options_.coupling == Coupling::TwoWay) {
-    const auto& p = s_.particles;
-    const std::size_t i = fine_index_[k];
-    return {p.x[i], p.y[i], p.z[i]};
-  }
-  return {tracer_.x[k], tracer_.y[k], tracer_.z[k]};
-}
+Vec3d ShearRun::fine_position(std::size_t k) const { return fines_->position(s_, k); }
 
-double ShearRun::dt_fine() const {
-  return options_.coupling == Coupling::TwoWay ? s_.params.dt : tracer_.fine_dt();
+double ShearRun::dt_fine() const { return fines_->dt(s_); }
+
+const TracerFines& ShearRun::tracer() const {
+  const TracerFines* t = fines_->tracer();
+  if (!t) throw Error("internal: a two-way run has no tracer fines");
+  return *t;
 }
 
 void ShearRun::insert(std::size_t k) {
   std::fill_n(cage_.begin() + std::ptrdiff_t(k * kCageSize), kCageSize, -1);  // a new place: the next check chooses its cage
   const InsertionPoint point = find_insertion_point(s_, fine_radius_, s_.rng);
   const double vx0 = wall_x_velocity();
-  if (options_.coupling == Coupling::TwoWay) {
-    const std::size_t i = fine_index_[k];
-    s_.teleport(i, point.x, point.y, point.z, vx0, 0, 0);
-    s_.particles.fy[i] = -fine_mass_ * s_.params.gravity;  // overlapping nothing: its weight
-  } else {
-    tracer_.place(k, point.x, point.y, point.z, vx0, 0, 0, s_.params.gravity);
-  }
+  fines_->place(s_, k, {point.x, point.y, point.z}, vx0);
   double lo, hi;
   band_limits(lo, hi);
   measurement_.open(k, s_.time, point.y, lo, hi);
@@ -335,18 +309,7 @@ void ShearRun::update_cages() {
 void ShearRun::advance() {
   const double t0 = s_.time;
   for (std::size_t k = 0; k < fine_count(); ++k) y_before_[k] = fine_y(k);
-  if (options_.coupling == Coupling::Tracer) {
-    start_.capture(s_);
-    s_.step();
-    tracer_.advance(s_, start_);
-  } else if (options_.coupling == Coupling::Subcycled) {
-    start_.capture(s_);
-    s_.begin_step();
-    tracer_.subcycle(s_, start_);
-    s_.end_step();
-  } else {
-    s_.step();
-  }
+  fines_->advance(s_);
   after_step(t0);
 }
 
@@ -474,7 +437,8 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.restitution_bed_fine = s_.material.pair[int(PairClass::BedFine)].restitution;
   m.fine_density = fine_density_;
   m.coupling = coupling_name(options_.coupling);
-  m.max_overlap_ratio = std::max(s_.stats.max_overlap_ratio, tracer_.stats().max_overlap_ratio);
+  const double fine_ratio = fines_->max_overlap_ratio();  // NaN: in the System's
+  m.max_overlap_ratio = std::isnan(fine_ratio) ? s_.stats.max_overlap_ratio : std::max(s_.stats.max_overlap_ratio, fine_ratio);
   m.dt_bed = s_.params.dt;
   m.dt_fine = dt_fine();
   m.dt_fraction = s_.params.dt_fraction;
@@ -492,12 +456,7 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.n_inside_at_end = r.n_inside_at_end;
   m.n_trap_events = r.n_trap_events;
   m.simulated_time = elapsed();
-  if (options_.coupling != Coupling::TwoWay) {
-    m.max_fine_overlap_ratio = tracer_.stats().max_overlap_ratio;
-  } else {
-    // Two-way fines are System particles: their contacts are in the System's statistic.
-    m.max_fine_overlap_ratio = kNaN;
-  }
+  m.max_fine_overlap_ratio = fine_ratio;
   return m;
 }
 
@@ -580,7 +539,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "contact_rms_sum", contact_rms_sum_);
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
-  if (options_.coupling != Coupling::TwoWay) tracer_.write(f, "/tracer", s_);
+  fines_->write(f, s_);
   if (trajectory_.enabled()) trajectory_.write_state(f, g + "/trajectory");
 }
 
@@ -619,14 +578,8 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   r.contact_rms_sum_ = f.attr_double(g, "contact_rms_sum");
   r.measurement_.read(f, g + "/measurement");
   const std::size_t n = std::size_t(o.active_fines);
-  if (o.coupling != Coupling::TwoWay) {
-    r.tracer_.read(f, "/tracer", r.s_);
-    if (r.tracer_.size() != n) throw Error(f.path() + ": the tracer holds a different number of fines");
-  } else {
-    for (std::size_t k = 0; k < r.s_.particles.size(); ++k)
-      if (r.s_.particles.kind_of(k) == Kind::Fine) r.fine_index_.push_back(k);
-    if (r.fine_index_.size() != n) throw Error(f.path() + ": the System holds a different number of fines");
-  }
+  r.fines_ = make_fines(o.coupling);
+  r.fines_->read(f, r.s_, n);
   if (r.measurement_.slots() != n) throw Error(f.path() + ": inconsistent number of fine slots");
   r.y_before_.assign(n, 0.0);
   r.cage_ = f.read_int32(g + "/cage_members");
@@ -645,7 +598,7 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
 
 void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   write_state(f, s_);
-  if (options_.coupling != Coupling::TwoWay) tracer_.write(f, "/tracer", s_);
+  fines_->write(f, s_);
   const Results r = results();
   write_pass_records(f, "/passes", r.passes);
   // /trapping/duration: the events mean_trap_time averages (released, started inside the
@@ -711,9 +664,6 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   f.set_attr("/statistics", "band_low", ms.band_low);
   f.set_attr("/statistics", "band_high", ms.band_high);
   f.set_attr("/statistics", "units", "v_rms_stderr m/s; band fractions of h");
-  if (options_.coupling != Coupling::TwoWay) {
-    f.set_attr("/tracer", "substeps_per_bed_step", tracer_.substeps());
-  }
   trajectory_.write_output(f, s_.particles, fine_radius_);
   write_summary(f, summary);
 }

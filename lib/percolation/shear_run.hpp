@@ -11,6 +11,7 @@
 // - subcycled: the bed steps at its own timestep; the fines and the bed particles they may
 //   touch are sub-cycled together inside each bed step, the fine-bed forces acting on both
 //   (subcycled.cpp). The fines are kept as the tracer's.
+// The run holds its fines through the Fines interface (fines.hpp), one implementation each.
 // Insertion (docs/model.md, "Fines"): centre 1.01 fine radii below the top plane, at a uniformly
 // random (x, z) (the System's generator) where the fine overlaps no bed or wall particle,
 // x velocity the top wall's prescribed one, no vertical or spanwise velocity, no spin.
@@ -24,17 +25,13 @@
 #include "core/names.hpp"
 #include "integrate/system.hpp"
 #include "io/hdf5_file.hpp"
+#include "percolation/fines.hpp"
 #include "percolation/measurement.hpp"
 #include "percolation/tracer.hpp"
 #include "percolation/trajectory.hpp"
 
 namespace percola::percolation {
 
-enum class Coupling { TwoWay, Tracer, Subcycled };
-inline constexpr NameTable<Coupling, 3> kCouplingNames{
-    "coupling", {{{Coupling::TwoWay, "two-way"}, {Coupling::Tracer, "tracer"}, {Coupling::Subcycled, "subcycled"}}}};
-inline const char* coupling_name(Coupling c) { return kCouplingNames.name(c); }
-inline Coupling parse_coupling(const std::string& name) { return kCouplingNames.parse(name); }
 
 // The trap detector's frame (docs/model.md, "Measurements"): the fine's vertical
 // displacement over the window relative to its cage, the kCageSize bed particles nearest
@@ -143,7 +140,8 @@ class ShearRun {
 
   const System& system() const { return s_; }
   const ShearOptions& options() const { return options_; }
-  const TracerFines& tracer() const { return tracer_; }
+  // The tracer's or the sub-cycled coupling's fines (throws for two-way).
+  const TracerFines& tracer() const;
   const PercolationMeasurement& measurement() const { return measurement_; }
   // The trajectory recorder: the stage attaches its store and flushes it before each
   // checkpoint and before the output.
@@ -185,10 +183,8 @@ class ShearRun {
 
   System s_;
   ShearOptions options_;
-  TracerFines tracer_;
-  BedStepStart start_;
+  std::unique_ptr<Fines> fines_;
   PercolationMeasurement measurement_;
-  std::vector<std::size_t> fine_index_;  // two-way: System index of each fine
   std::vector<double> y_before_;
   // The trap detector's cages, per fine: kCageSize System indices (all -1 when none
   // is chosen yet), their mean height when chosen (m) and the accumulated vertical
