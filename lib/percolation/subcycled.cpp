@@ -164,28 +164,36 @@ void TracerFines::subcycle(System& s, const BedStepStart& start) {
     throw Error("sub-cycled fines: bed particles move " + io::number(bound) +
                 " m in one bed step, more than half the fines' neighbour skin; raise --fine-skin");
 
-  // The partners, their fast forces at the step's start (the last sub-step's reactions), and
-  // the top wall body's.
-  partner_slot_.assign(N, -1);
+  // The partners: the bed particles in the fines' lists, in the order first met.
+  for (std::uint32_t b : partners_) partner_slot_[b] = -1;  // only the last step's are set
+  partner_slot_.resize(N, -1);
   partners_.clear();
-  pfx_.clear(), pfy_.clear(), pfz_.clear(), ptx_.clear(), pty_.clear(), ptz_.clear();
-  double top_fy = 0, top_fz = 0;
-  for (std::size_t k = 0; k < size(); ++k) {
-    for (const auto& nb : neighbours[k]) {
-      const Kind kind = p.kind_of(nb.bed);
-      if (kind == Kind::TopWall) top_fy += nb.reaction_force.y, top_fz += nb.reaction_force.z;
-      if (kind != Kind::Bed) continue;
-      if (partner_slot_[nb.bed] < 0) {
+  for (std::size_t k = 0; k < size(); ++k)
+    for (const auto& nb : neighbours[k])
+      if (p.kind_of(nb.bed) == Kind::Bed && partner_slot_[nb.bed] < 0) {
         partner_slot_[nb.bed] = std::int32_t(partners_.size());
         partners_.push_back(nb.bed);
-        for (auto* v : {&pfx_, &pfy_, &pfz_, &ptx_, &pty_, &ptz_}) v->push_back(0.0);
       }
-      const auto q = std::size_t(partner_slot_[nb.bed]);
-      pfx_[q] += nb.reaction_force.x, pfy_[q] += nb.reaction_force.y, pfz_[q] += nb.reaction_force.z;
-      ptx_[q] += nb.reaction_torque.x, pty_[q] += nb.reaction_torque.y, ptz_[q] += nb.reaction_torque.z;
+  for (auto* v : {&pfx_, &pfy_, &pfz_, &ptx_, &pty_, &ptz_}) v->assign(partners_.size(), 0.0);
+  // The fast forces on the partners and the top wall body: the sums of the reactions stored
+  // with the contacts (at the step's start, the last sub-step's).
+  double top_fy = 0, top_fz = 0;
+  auto gather = [&] {
+    for (auto* v : {&pfx_, &pfy_, &pfz_, &ptx_, &pty_, &ptz_}) std::fill(v->begin(), v->end(), 0.0);
+    top_fy = top_fz = 0;
+    for (std::size_t k = 0; k < size(); ++k) {
+      for (const auto& nb : neighbours[k]) {
+        const Kind kind = p.kind_of(nb.bed);
+        if (kind == Kind::TopWall) top_fy += nb.reaction_force.y, top_fz += nb.reaction_force.z;
+        if (kind != Kind::Bed) continue;
+        const auto q = std::size_t(partner_slot_[nb.bed]);
+        pfx_[q] += nb.reaction_force.x, pfy_[q] += nb.reaction_force.y, pfz_[q] += nb.reaction_force.z;
+        ptx_[q] += nb.reaction_torque.x, pty_[q] += nb.reaction_torque.y, ptz_[q] += nb.reaction_torque.z;
+      }
+      top_fy += top_plane[k].reaction_force.y, top_fz += top_plane[k].reaction_force.z;
     }
-    top_fy += top_plane[k].reaction_force.y, top_fz += top_plane[k].reaction_force.z;
-  }
+  };
+  gather();
   // The partners go back to the step's start; their velocities keep the slow half kick.
   for (std::uint32_t b : partners_) {
     if (p.image_x[b] != start.image_x[b] || p.image_z[b] != start.image_z[b])
@@ -225,20 +233,8 @@ void TracerFines::subcycle(System& s, const BedStepStart& start) {
     }
     for (std::uint32_t b : partners_) p.x[b] += p.vx[b] * h, p.y[b] += p.vy[b] * h, p.z[b] += p.vz[b] * h;
     const double frac = double(j + 1) / n;
-    for (auto* v : {&pfx_, &pfy_, &pfz_, &ptx_, &pty_, &ptz_}) std::fill(v->begin(), v->end(), 0.0);
-    top_fy = top_fz = 0;
-    for (std::size_t k = 0; k < size(); ++k) {
-      max_ratio = std::max(max_ratio, coupled_force(k, s, start, kin, frac));
-      for (const auto& nb : neighbours[k]) {
-        const Kind kind = p.kind_of(nb.bed);
-        if (kind == Kind::TopWall) top_fy += nb.reaction_force.y, top_fz += nb.reaction_force.z;
-        if (kind != Kind::Bed) continue;
-        const auto q = std::size_t(partner_slot_[nb.bed]);
-        pfx_[q] += nb.reaction_force.x, pfy_[q] += nb.reaction_force.y, pfz_[q] += nb.reaction_force.z;
-        ptx_[q] += nb.reaction_torque.x, pty_[q] += nb.reaction_torque.y, ptz_[q] += nb.reaction_torque.z;
-      }
-      top_fy += top_plane[k].reaction_force.y, top_fz += top_plane[k].reaction_force.z;
-    }
+    for (std::size_t k = 0; k < size(); ++k) max_ratio = std::max(max_ratio, coupled_force(k, s, start, kin, frac));
+    gather();
     kick();
   }
   stats_.max_overlap_ratio = std::max(stats_.max_overlap_ratio, max_ratio);
