@@ -40,6 +40,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember(percolation::kCouplingNames.names()))->capture_default_str();
   app.add_option("--passes", o.passes, "stop after this many fines reached the bottom of the band (0: by time only)")->capture_default_str()->check(between(0, 1e8));
   app.add_option("--max-time", o.max_time, "stop after this much simulated time (s)")->capture_default_str()->check(positive(1e6));
+  app.add_option("--target-stderr", o.target_stderr, "stop once the bulk drift v_d, the band-transit v_p and v_rms each have a "
+                 "standard error of at most this fraction of their value (checked every 5 % more passes, from 100 passes "
+                 "and 20 batches on); 0: none. --passes and --max-time still cap the run")
+      ->capture_default_str()->check(CLI::Range(0.0, 0.999));
   app.add_option("--active-fines", o.active_fines, "fines in the bed at once (they never interact), 1 to 100000")->capture_default_str()->check(between(1, 100000));
   app.add_option("--gamma-dot", gamma_dot, "shear rate (1/s); default the input's; 0: a static bed")->check(non_negative(1e6));
   app.add_option("--P0", P0, "overburden pressure (Pa); default the input's")->check(positive(1e10));
@@ -83,7 +87,7 @@ int main(int argc, char** argv) {
              "while --passes and --max-time may extend the run");
   app.add_flag("--quiet", quiet, "no progress on stderr");
   app.set_config("--config", "", "CLI11 config file (TOML/INI) with these options; the command line wins");
-  stg.stopping_options({"passes", "max-time"});
+  stg.stopping_options({"passes", "max-time", "target-stderr"});
   if (const auto rc = stg.parse(argc, argv)) return *rc;
   stg.set_quiet(quiet);
 
@@ -110,7 +114,7 @@ int main(int argc, char** argv) {
     if (const auto f = stg.open_checkpoint(resume)) {
       resumed = true;
       run.emplace(ShearRun::from_checkpoint(*f));
-      run->set_run_length(o.passes, o.max_time);
+      run->set_run_length(o.passes, o.max_time, o.target_stderr);
       run->set_threads(o.threads);
       stg.note("resuming from " + stg.checkpoint_path() + " at " + stage::number(run->elapsed()) + " s (" +
                std::to_string(run->measurement().completed_passes()) + " passes)");

@@ -33,6 +33,7 @@ class TwoWayFines final : public Fines {
   }
   double vy(const System& s, std::size_t k) const override { return s.particles.vy[index_[k]]; }
   double dt(const System& s) const override { return s.params.dt; }
+  std::int64_t substeps() const override { return 1; }
   // Two-way fines are System particles: their contacts are in the System's statistic.
   double max_overlap_ratio() const override { return std::numeric_limits<double>::quiet_NaN(); }
   void write(h5::File&, const System&) const override {}  // in the System's particles
@@ -71,6 +72,7 @@ class SubsteppedFines : public Fines {
   Vec3d position(const System&, std::size_t k) const override { return {fines_.x[k], fines_.y[k], fines_.z[k]}; }
   double vy(const System&, std::size_t k) const override { return fines_.vy[k]; }
   double dt(const System&) const override { return fines_.fine_dt(); }
+  std::int64_t substeps() const override { return fines_.substeps(); }
   double max_overlap_ratio() const override { return fines_.stats().max_overlap_ratio; }
   void write(h5::File& f, const System& s) const override {
     fines_.write(f, "/tracer", s);

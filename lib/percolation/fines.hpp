@@ -49,6 +49,7 @@ class Fines {
   virtual Vec3d position(const System& s, std::size_t k) const = 0;
   virtual double vy(const System& s, std::size_t k) const = 0;
   virtual double dt(const System& s) const = 0;  // the fines' timestep (s)
+  virtual std::int64_t substeps() const = 0;      // fine sub-steps in one advance()
   // The fines' largest overlap over their radius, or NaN where the System's statistic holds it.
   virtual double max_overlap_ratio() const = 0;
   // Their state in a checkpoint or an output (with the System's, which write_state writes),

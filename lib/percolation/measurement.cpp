@@ -556,4 +556,38 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   if (drift_.slots() != n) throw Error(f.path() + ": inconsistent drift slots");
 }
 
+bool precision_check_due(std::int64_t passes_before, std::int64_t passes_after) {
+  // The checks: c_0 = kPrecisionMinPasses, c_{k+1} = c_k + max(1, floor(c_k / 20)).
+  if (passes_after < kPrecisionMinPasses || passes_after <= passes_before) return false;
+  std::int64_t c = kPrecisionMinPasses;
+  while (c <= passes_before) c += std::max<std::int64_t>(1, c / 20);
+  return c <= passes_after;
+}
+
+PrecisionVerdict precision_verdict(const Results& r, double target) {
+  PrecisionVerdict v;
+  if (r.n_passes < kPrecisionMinPasses) return v;
+  const std::pair<const char*, const Estimate*> quantities[] = {
+      {"v_d", &r.drift.v_d}, {"v_p", &r.v_p}, {"v_rms", &r.v_rms}};
+  double worst = 0;
+  for (const auto& [name, e] : quantities) {
+    const double rel = e->standard_error / std::fabs(e->value);
+    if (!std::isfinite(rel) || e->batches < kPrecisionMinBatches) {
+      v.worst_relative_error = kNaN, v.worst = name;
+      return v;
+    }
+    if (rel >= worst) worst = rel, v.worst = name;
+  }
+  v.worst_relative_error = worst;
+  v.reached = worst <= target;
+  return v;
+}
+
+void PrecisionStop::update(std::int64_t before, std::int64_t after, const PercolationMeasurement& m, double t) {
+  if (!(target > 0) || stop_at > 0 || !precision_check_due(before, after)) return;
+  const PrecisionVerdict v = precision_verdict(m.results(t), target);
+  last_relative_error = v.worst_relative_error;
+  if (v.reached) stop_at = after + std::int64_t(std::ceil(kPrecisionConfirm * double(after)));
+}
+
 }  // namespace percola::percolation

@@ -114,6 +114,42 @@ struct Results {
   DriftResults drift;
 };
 
+// The precision stop (docs/model.md, "Measurements", "Runs that stop at a precision").
+// A run asked for a relative standard error F looks at checks that fall when the completed
+// passes reach c_0 = kPrecisionMinPasses, c_{k+1} = c_k + floor(c_k / 20) (every 5 % more
+// passes; a function of the count alone, so that a resumed run looks where the
+// uninterrupted one does). At the first look at which the bulk drift v_d, the band-transit
+// v_p and the fines' v_rms each have a standard error of at most F of their magnitude, with
+// at least kPrecisionMinPasses passes and kPrecisionMinBatches jackknife batches behind
+// each, the run commits to stop after kPrecisionConfirm more of the passes it has, with no
+// further look. Stopping at the look itself would pick runs whose error happened to read
+// low: on synthetic runs that rule covered the true drift within 2 standard errors in 88 %
+// of them, the confirming stretch in 95 %, as runs of a fixed length do
+// (tests/percolation/test_precision_stop.cpp).
+inline constexpr std::int64_t kPrecisionMinPasses = 100;
+inline constexpr std::size_t kPrecisionMinBatches = 20;
+inline constexpr double kPrecisionConfirm = 0.25;
+bool precision_check_due(std::int64_t passes_before, std::int64_t passes_after);
+struct PrecisionVerdict {
+  bool reached = false;
+  // The largest of the three relative standard errors (NaN when one is undefined), and
+  // which quantity it is.
+  double worst_relative_error = kNaN;
+  const char* worst = "";
+};
+PrecisionVerdict precision_verdict(const Results& r, double target);
+
+class PercolationMeasurement;
+// The rule's state over a run (checkpointed by the shear stage).
+struct PrecisionStop {
+  double target = 0;                  // F; 0: no precision stop
+  std::int64_t stop_at = 0;           // completed passes that end the run once reached (0: not yet)
+  double last_relative_error = kNaN;  // at the last look (progress lines)
+  // After a step that took the completed passes from `before` to `after`: looks if due.
+  void update(std::int64_t before, std::int64_t after, const PercolationMeasurement& m, double t);
+  bool done(std::int64_t passes) const { return target > 0 && stop_at > 0 && passes >= stop_at; }
+};
+
 // Pass records as columns under `group` (one dataset per field, each with its unit).
 void write_pass_records(h5::File& f, const std::string& group, const std::vector<PassRecord>& passes);
 

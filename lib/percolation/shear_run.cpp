@@ -59,6 +59,10 @@ void validate(const ShearOptions& o) {
     throw Error("--sample-interval " + stage::number(o.sample_interval) + " s asks for more than 1e7 samples over --max-time " +
                 stage::number(o.max_time) + " s; choose a longer interval");
   if (o.passes > 100000000) throw Error("--passes must be at most 1e8");
+  if (!finite(o.target_stderr) || o.target_stderr < 0 || o.target_stderr >= 1)
+    throw Error("--target-stderr must be from 0 (none) to below 1 (a fraction of each value)");
+  if (o.target_stderr > 0 && o.batches < kPrecisionMinBatches)
+    throw Error("--target-stderr needs at least " + std::to_string(kPrecisionMinBatches) + " --batches");
   if (o.threads < 1) throw Error("--threads must be at least 1");
   validate(o.trajectory, o.active_fines);
 }
@@ -177,6 +181,8 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   fine_mass_ = fine_density_ * 4.0 / 3.0 * M_PI * fine_radius_ * fine_radius_ * fine_radius_;
   const double fraction = o.dt_fraction ? *o.dt_fraction : q.dt_fraction;
   s_.stats.max_overlap_ratio = 0;  // the largest overlap of this run
+  first_step_ = s_.step_count;
+  precision_.target = o.target_stderr;
 
   const std::size_t n = std::size_t(o.active_fines);
   std::vector<InsertionPoint> first(n);
@@ -308,9 +314,12 @@ void ShearRun::update_cages() {
 
 void ShearRun::advance() {
   const double t0 = s_.time;
+  const std::int64_t passes_before = measurement_.completed_passes();
   for (std::size_t k = 0; k < fine_count(); ++k) y_before_[k] = fine_y(k);
   fines_->advance(s_);
+  fine_steps_ += fines_->substeps();
   after_step(t0);
+  precision_.update(passes_before, measurement_.completed_passes(), measurement_, s_.time);
 }
 
 void ShearRun::after_step(double t0) {
@@ -364,6 +373,7 @@ void ShearRun::after_step(double t0) {
 }
 
 bool ShearRun::finished() const {
+  if (precision_.done(measurement_.completed_passes())) return true;
   if (options_.passes > 0 && measurement_.completed_passes() >= options_.passes) return true;
   return elapsed() + 0.5 * s_.params.dt >= options_.max_time;
 }
@@ -376,13 +386,23 @@ double ShearRun::progress() const {
   const double by_time = std::min(1.0, elapsed() / options_.max_time);
   const double by_passes =
       options_.passes > 0 ? std::min(1.0, double(measurement_.completed_passes()) / double(options_.passes)) : 0.0;
-  return std::max(by_time, by_passes);
+  // The error falls as 1 / sqrt(passes): the fraction of the passes needed, by the last check.
+  const double e = precision_.last_relative_error;
+  const double by_precision =
+      precision_.stop_at > 0 ? double(measurement_.completed_passes()) / double(precision_.stop_at)
+      : precision_.target > 0 && std::isfinite(e) && e > 0
+          ? std::min(1.0, std::pow(precision_.target / e, 2) / (1 + kPrecisionConfirm))
+          : 0.0;
+  return std::max({by_time, by_passes, by_precision});
 }
 
-void ShearRun::set_run_length(std::int64_t passes, double max_time) {
+void ShearRun::set_run_length(std::int64_t passes, double max_time, double target_stderr) {
   ShearOptions o = options_;
   o.passes = passes;
   o.max_time = max_time;
+  // Another precision is looked for afresh from the next check on.
+  if (target_stderr != o.target_stderr) precision_ = PrecisionStop{target_stderr};
+  o.target_stderr = target_stderr;
   validate(o);
   options_ = o;
 }
@@ -456,6 +476,14 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.n_inside_at_end = r.n_inside_at_end;
   m.n_trap_events = r.n_trap_events;
   m.simulated_time = elapsed();
+  m.target_stderr = options_.target_stderr;
+  m.worst_relative_stderr = precision_verdict(r, 0).worst_relative_error;
+  m.stopped_by = precision_.done(measurement_.completed_passes())                                ? "target-stderr"
+                 : options_.passes > 0 && measurement_.completed_passes() >= options_.passes ? "passes"
+                 : elapsed() + 0.5 * s_.params.dt >= options_.max_time                        ? "max-time"
+                                                                                               : "not finished";
+  m.n_bed_steps = std::int64_t(s_.step_count - first_step_);
+  m.n_fine_steps = fine_steps_;
   m.max_fine_overlap_ratio = fine_ratio;
   return m;
 }
@@ -486,6 +514,9 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
       .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped).add("n_inside_at_end", m.n_inside_at_end)
       .add("n_trap_events", m.n_trap_events).add("simulated_time", m.simulated_time, "s")
+      .add("stopped_by", m.stopped_by).add("target_stderr", m.target_stderr)
+      .add("worst_relative_stderr", m.worst_relative_stderr).add("n_bed_steps", m.n_bed_steps)
+      .add("n_fine_steps", m.n_fine_steps)
       .add("max_fine_overlap_ratio", m.max_fine_overlap_ratio).add("overlap_bound", m.overlap_bound);
   return r;
 }
@@ -503,6 +534,7 @@ void option_fields(Options& o, V& v) {
   v.named("coupling", o.coupling, kCouplingNames);
   v.number("passes", o.passes);
   v.number("max_time", o.max_time);
+  if (v.has("target_stderr")) v.number("target_stderr", o.target_stderr);
   v.number("active_fines", o.active_fines);
   v.number("band_low", o.band_low);
   v.number("band_high", o.band_high);
@@ -537,6 +569,10 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "wall_seconds", wall_seconds_before_ + wall_seconds_this_process);
   f.set_attr(g, "control_rms_sum", control_rms_sum_);
   f.set_attr(g, "contact_rms_sum", contact_rms_sum_);
+  f.set_attr(g, "precision_stop_at", precision_.stop_at);
+  f.set_attr(g, "precision_last_relative_error", precision_.last_relative_error);
+  f.set_attr(g, "first_step", std::int64_t(first_step_));
+  f.set_attr(g, "fine_steps", fine_steps_);
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
   fines_->write(f, s_);
@@ -576,6 +612,16 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   r.wall_seconds_before_ = f.attr_double(g, "wall_seconds");
   r.control_rms_sum_ = f.attr_double(g, "control_rms_sum");
   r.contact_rms_sum_ = f.attr_double(g, "contact_rms_sum");
+  // Absent from older checkpoints: no precision reached, steps counted from the resume.
+  r.precision_.target = o.target_stderr;
+  if (f.has_attr(g, "precision_stop_at")) {
+    r.precision_.stop_at = f.attr_int(g, "precision_stop_at");
+    r.precision_.last_relative_error = f.attr_double(g, "precision_last_relative_error");
+    r.first_step_ = std::uint64_t(f.attr_int(g, "first_step"));
+    r.fine_steps_ = f.attr_int(g, "fine_steps");
+  } else {
+    r.first_step_ = r.s_.step_count;
+  }
   r.measurement_.read(f, g + "/measurement");
   const std::size_t n = std::size_t(o.active_fines);
   r.fines_ = make_fines(o.coupling);

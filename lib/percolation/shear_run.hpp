@@ -53,6 +53,7 @@ struct ShearOptions {
   Coupling coupling = Coupling::TwoWay;
   std::int64_t passes = 100;             // completed passes that end the run (0: time only)
   double max_time = 100;                 // simulated s after the start
+  double target_stderr = 0;              // relative standard error that ends the run (0: none; measurement.hpp)
   std::int64_t active_fines = 1;         // fines in the bed at once
   double band_low = 0.2, band_high = 0.8;  // fractions of h above the bottom plane
   // Overrides of the input's values (unset: keep the input's).
@@ -107,6 +108,13 @@ struct ShearSummary {
   std::int64_t n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0, n_escaped = 0,
                n_inside_at_end = 0, n_trap_events = 0;
   double simulated_time = 0;
+  // What ended the run ("passes", "max-time" or "target-stderr"), the precision asked for
+  // (0: none) and the worst relative standard error of v_d, v_p and v_rms at the end.
+  std::string stopped_by;
+  double target_stderr = 0, worst_relative_stderr = 0;
+  // Steps taken by this run (resumes included): the bed's (System steps) and the fines'
+  // (sub-steps that advance every active fine; equal to the bed's in two-way).
+  std::int64_t n_bed_steps = 0, n_fine_steps = 0;
   double max_fine_overlap_ratio = 0;  // largest overlap of a fine / its radius
   double overlap_bound = 0;           // the System's invariant bound (set by the stage)
 };
@@ -159,8 +167,9 @@ class ShearRun {
   Results results() const { return measurement_.results(s_.time); }
   ShearSummary summary(double wall_seconds_this_process) const;
 
-  // Run length may change on resume (continuing to more passes or a later time).
-  void set_run_length(std::int64_t passes, double max_time);
+  // Run length may change on resume (continuing to more passes, a later time or another
+  // precision).
+  void set_run_length(std::int64_t passes, double max_time, double target_stderr);
   // Throws if `o` asks for a different run than the one in the checkpoint.
   void check_resume_compatible(const ShearOptions& o) const;
   double wall_seconds_before() const { return wall_seconds_before_; }
@@ -196,6 +205,10 @@ class ShearRun {
   Trajectory trajectory_;
   double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
   double wall_seconds_before_ = 0;
+  PrecisionStop precision_;  // checkpointed, so that a resumed run stops where the uninterrupted one does
+  // Steps of this run: the System's step count at its start, and the fines' sub-steps.
+  std::uint64_t first_step_ = 0;
+  std::int64_t fine_steps_ = 0;
   // Sums over the samples of the RMS control and contact forces on the bed (N).
   double control_rms_sum_ = 0, contact_rms_sum_ = 0;
 };

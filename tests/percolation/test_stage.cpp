@@ -64,7 +64,8 @@ std::string summary_text(const h5::File& f) {
   for (const auto& name : f.attr_names("/summary")) {
     if (name == "wall_seconds" || name == "units") continue;
     out << name << "=";
-    if (name == "coupling" || name == "SLURM_JOB_ID" || name == "v_p_estimator" || name == "trapping" || name == "control")
+    if (name == "coupling" || name == "SLURM_JOB_ID" || name == "v_p_estimator" || name == "trapping" || name == "control" ||
+        name == "stopped_by")
       out << f.attr_string("/summary", name);
     else if (name.rfind("n_", 0) == 0) out << f.attr_int("/summary", name);
     else out << f.attr_double("/summary", name);

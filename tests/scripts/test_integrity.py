@@ -415,6 +415,27 @@ def main():
                 kill_point(tally, sub, sub_ref, fault, counts, required=True)
             print(f"shear (subcycled): kill points: {counts['kill points']}, identical: {counts['identical']}", flush=True)
 
+        # The precision stop (the pass count it commits to travels in the checkpoint): a run
+        # that stops by --target-stderr, killed at 90 % of its steps (after it committed, at
+        # 100 of its 125 passes) and resumed, equal to its uninterrupted run.
+        prec = Stage("shear", os.path.join(root, "shear_precision"),
+                     ["--in", beds["eq"], "--R", "3", "--coupling", "tracer", "--passes", "0", "--max-time", "5",
+                      "--active-fines", "64", "--target-stderr", "0.3", "--sample-interval", "0.0005",
+                      "--seed", "2", "--checkpoint-every", "0.5"], beds["eq"])
+        os.makedirs(ref_dir + "_precision")
+        prec_ref = make_reference(tally, prec, ref_dir + "_precision")
+        if prec_ref:
+            with h5py.File(prec_ref, "r") as f:
+                stopped = f["summary"].attrs["stopped_by"]
+            stopped = stopped.decode() if isinstance(stopped, bytes) else str(stopped)
+            tally.record("shear: the precision run stops by --target-stderr",
+                         [] if stopped == "target-stderr" else [f"it stopped by {stopped}"])
+            counts = {"kill points": 0, "identical": 0}
+            steps = clock_step(prec_ref) - clock_step(beds["eq"])
+            kill_point(tally, prec, prec_ref, f"step:{9 * steps // 10}", counts, required=True)
+            print(f"shear (precision stop): kill points: {counts['kill points']}, identical: {counts['identical']}",
+                  flush=True)
+
         prepare, equilibrate, shear = stages
         # (a) a changed physics option
         refused_resume(tally, prepare, "prepare: resume with a changed --seed is refused", [("--seed", "2")], ["seed"])
