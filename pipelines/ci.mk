@@ -6,7 +6,9 @@ RATIOS       := 3 8
 GDSTARS      := 0.05 0.1 0.2 0.5 1
 # The pipeline, not the physics, is under test here: tracer coupling at every R (fast).
 TRACER_FROM_R := 0
-# A trajectory of 4 fines per run (fig7_trajectories in the report).
-SHEAR_OPTS   := --passes 10 --max-time 3 --active-fines 8 --trajectory-every 0.02 --trajectory-fines 4
+# A trajectory of 4 fines per run (fig7_trajectories in the report). Every run ends at its
+# time, so that the test command can check the cost model's step counts against the runs'
+# (tests/scripts/check_plan_counts.py: counts, not vp*).
+SHEAR_OPTS   := --passes 0 --max-time 2.5 --active-fines 8 --trajectory-every 0.02 --trajectory-fines 4
 THROATS_GDSTARS := 0.1
 CHECKPOINT_EVERY := 0.2

@@ -1,14 +1,23 @@
 # fig1: the published grid (Fig. 1): R from 2 to 10, gd* from 0.003 to 1.5 (13 values, 4 of
-# them >= 0.4), a static run per R, the default box; thousands of passes for R >= 7.
+# them >= 0.4), a static run per R, the default box (20 x 10 x 20 d).
+# Runs stop at a precision (percola-shear --target-stderr, docs/model.md "Runs that stop at a
+# precision"): 5 % below the free-sifting threshold at gd* <= 0.1, where passes are slow and
+# the low-shear fit needs no more, 2.5 % elsewhere; --max-time caps the runs whose fines
+# barely move (R = 2 at gd* = 0.003: vp* ~ 0.001, a pass in ~100 s).
+# 64 fines at once: they never meet, and in the tracer (R >= 6.5) they do not act on the bed,
+# so their number changes only how fast passes accumulate (measured below the threshold:
+# results/bench/active_fines.md).
+# `make -f Makefile.study plan STUDY=fig1` prints the predicted cost; the README gives it.
 # Throats on the beds at several gd* show that P_p hardly depends on the shear rate.
-# Hours to days on a workstation: run it with make -j (or on a cluster, see README).
 PREPARE_OPTS := --seed 1
 EQ_OPTS      := --verify-strain 3
 RATIOS       := 2 3 4 5 6 6.5 7 8 10
 GDSTARS      := 0.003 0.005 0.01 0.02 0.03 0.05 0.1 0.14 0.2 0.4 0.6 1 1.5
-SHEAR_OPTS   := --passes 500 --max-time 200 --active-fines 16
-SHEAR_OPTS_R7  := --passes 2000
-SHEAR_OPTS_R8  := --passes 2000
-SHEAR_OPTS_R10 := --passes 3000
+SHEAR_OPTS   := --passes 0 --max-time 120 --active-fines 64 --target-stderr 0.025
+BELOW_RT     := 2 3 4 5 6
+SLOW_GDSTARS := 0.003 0.005 0.01 0.02 0.03 0.05 0.1
+$(foreach R,$(BELOW_RT),$(foreach g,$(SLOW_GDSTARS),$(eval SHEAR_OPTS_R$(R)_GD$(g) := --target-stderr 0.05)))
+# A static bed below the threshold holds its fines: 20 s shows that they stay.
+$(foreach R,$(BELOW_RT),$(eval SHEAR_OPTS_R$(R)_GDstatic := --max-time 20))
 THROATS_GDSTARS := 0.003 0.03 0.1 0.4
 CHECKPOINT_EVERY := 1

@@ -16,6 +16,7 @@ with a one-line `figures.py: error: ...` on stderr (no shear file, an unreadable
 """
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -753,6 +754,7 @@ def parse_args(argv):
     p.add_argument("--throats", nargs="*", default=[], metavar="FILE", help="throats-stage outputs")
     p.add_argument("--equilibrate", nargs="*", default=[], metavar="FILE", help="equilibrate-stage outputs")
     p.add_argument("--fit", metavar="FILE", help="fit-stage output (percola-fit --out); without it no model curves")
+    p.add_argument("--plan", metavar="FILE", help="the study's a-priori plan (scripts/plan.py --json), compared with the runs' costs")
     p.add_argument("--preset", metavar="FILE", help="the study's preset (pipelines/<name>.mk), quoted in the report")
     return p.parse_args(argv)
 
@@ -771,7 +773,11 @@ def main(argv=None):
                    figure_high_shear(study, directory), figure_trapping(study, directory),
                    figure_profiles(study, directory), figure_beds(study, directory),
                    figure_trajectories(study, directory)]
-        text, _ = report.build_report(study, figures)
+        plan_rows = None
+        if args.plan and os.path.isfile(args.plan):
+            with open(args.plan) as f:
+                plan_rows = json.load(f).get("rows")
+        text, _ = report.build_report(study, figures, plan_rows)
         write_atomic(os.path.join(directory, "report.md"), text)
     except InputError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)

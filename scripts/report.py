@@ -785,7 +785,43 @@ def notes_section(study):
     return "## Missing inputs\n\n" + "\n".join(lines) + "\n"
 
 
-def build_report(study, figures):
+def cost_section(study, plan_rows):
+    """Predicted (scripts/plan.py, a priori) against measured CPU time per shear run."""
+    if not plan_rows:
+        return ""
+    by_name = {os.path.basename(r["out"]): r for r in plan_rows}
+    rows, agree, compared = [], 0, 0
+    for r in study.runs:
+        p = by_name.get(os.path.basename(r.path))
+        if p is None:
+            continue
+        s = r.file.summary
+        measured = as_float(s.get("cpu_seconds", NAN))
+        basis = "CPU"
+        if not is_finite(measured) or measured <= 0:
+            measured, basis = as_float(s.get("wall_seconds", NAN)), "wall"
+        predicted = float(p.get("cpu", NAN))
+        ratio = predicted / measured if is_finite(measured) and measured > 0 and is_finite(predicted) else NAN
+        steps = as_float(s.get("n_bed_steps", NAN))
+        if is_finite(ratio):
+            compared += 1
+            agree += (1 / 1.5 <= ratio <= 1.5)
+        rows.append((os.path.basename(r.path), str(s.get("stopped_by", "—")), fmt(p["bed_steps"], 3), fmt(steps, 3),
+                     fmt(p["sim_time"], 3), fmt(as_float(s.get("simulated_time", NAN)), 3), fmt(predicted, 3),
+                     f"{fmt(measured, 3)} ({basis})", fmt(ratio, 3)))
+    if not rows:
+        return ""
+    return "\n".join([
+        "## Cost: the plan against the runs\n",
+        "The plan (`make -f Makefile.study plan`, scripts/plan.py; docs/model.md, \"The cost model\") made a "
+        "priori, from the options alone and this machine's calibrated costs, against each shear run's "
+        "reported steps and CPU time. "
+        f"**{agree} of {compared} runs agree within a factor 1.5** in CPU time.\n",
+        table(("file", "ended by", "bed steps (plan)", "bed steps (run)", "simulated s (plan)", "simulated s (run)",
+               "CPU s (plan)", "CPU s (run)", "plan / run"), rows)])
+
+
+def build_report(study, figures, plan_rows=None):
     law_vrms = fluctuation_law(study)
     comparison, rows = comparison_section(study, law_vrms)
     parts = [f"# percola study `{study.name}`\n",
@@ -794,7 +830,7 @@ def build_report(study, figures):
              "gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d).\n",
              notes_section(study), parameters_section(study), runs_section(study), beds_section(study),
              throats_section(study), fits_section(study, law_vrms), trapping_check_section(study), comparison,
-             figures_section(figures)]
+             cost_section(study, plan_rows), figures_section(figures)]
     if study.preset_path:
         parts.append("## Study definition\n")
         if study.preset_text:

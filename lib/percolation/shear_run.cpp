@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <unordered_set>
 
+#include <sys/resource.h>
+
 #include "analysis/measure.hpp"
 #include "core/error.hpp"
 #include "state/fields.hpp"
@@ -68,6 +70,13 @@ void validate(const ShearOptions& o) {
 }
 
 namespace {
+
+double process_cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  auto seconds = [](const timeval& t) { return double(t.tv_sec) + 1e-6 * double(t.tv_usec); };
+  return seconds(u.ru_utime) + seconds(u.ru_stime);
+}
 
 // The options that define a run (everything but its length and the threads), as text, for
 // the resume check.
@@ -183,6 +192,7 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   s_.stats.max_overlap_ratio = 0;  // the largest overlap of this run
   first_step_ = s_.step_count;
   precision_.target = o.target_stderr;
+  cpu_at_start_ = process_cpu_seconds();
 
   const std::size_t n = std::size_t(o.active_fines);
   std::vector<InsertionPoint> first(n);
@@ -415,6 +425,8 @@ void ShearRun::check_resume_compatible(const ShearOptions& o) const {
                   mine[i].second + "; resume with the options of the interrupted run");
 }
 
+double ShearRun::cpu_seconds() const { return cpu_seconds_before_ + process_cpu_seconds() - cpu_at_start_; }
+
 ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   const Results r = results();
   ShearSummary m;
@@ -467,6 +479,7 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.control_gain = s_.params.control == ProfileControl::Layer ? s_.params.control_gain : 0.0;
   m.control_force_ratio = contact_rms_sum_ > 0 ? control_rms_sum_ / contact_rms_sum_ : 0.0;
   m.wall_seconds = wall_seconds_before_ + wall_seconds_this_process;
+  m.cpu_seconds = cpu_seconds();
   const char* job = std::getenv("SLURM_JOB_ID");
   m.slurm_job_id = job ? job : "";
   m.n_inserted = r.n_inserted;
@@ -510,7 +523,7 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("coupling", m.coupling).add("max_overlap_ratio", m.max_overlap_ratio).add("dt_bed", m.dt_bed, "s")
       .add("dt_fine", m.dt_fine, "s").add("dt_fraction", m.dt_fraction).add("kappa", m.kappa)
       .add("control", m.control).add("control_gain", m.control_gain).add("control_force_ratio", m.control_force_ratio)
-      .add("wall_seconds", m.wall_seconds, "s").add("SLURM_JOB_ID", m.slurm_job_id)
+      .add("wall_seconds", m.wall_seconds, "s").add("cpu_seconds", m.cpu_seconds, "s").add("SLURM_JOB_ID", m.slurm_job_id)
       .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
       .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped).add("n_inside_at_end", m.n_inside_at_end)
       .add("n_trap_events", m.n_trap_events).add("simulated_time", m.simulated_time, "s")
@@ -567,6 +580,7 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "fine_mass", fine_mass_);
   f.set_attr(g, "fine_density", fine_density_);
   f.set_attr(g, "wall_seconds", wall_seconds_before_ + wall_seconds_this_process);
+  f.set_attr(g, "cpu_seconds", cpu_seconds());
   f.set_attr(g, "control_rms_sum", control_rms_sum_);
   f.set_attr(g, "contact_rms_sum", contact_rms_sum_);
   f.set_attr(g, "precision_stop_at", precision_.stop_at);
@@ -610,6 +624,8 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
   r.fine_mass_ = f.attr_double(g, "fine_mass");
   r.fine_density_ = f.attr_double(g, "fine_density");
   r.wall_seconds_before_ = f.attr_double(g, "wall_seconds");
+  if (f.has_attr(g, "cpu_seconds")) r.cpu_seconds_before_ = f.attr_double(g, "cpu_seconds");
+  r.cpu_at_start_ = process_cpu_seconds();
   r.control_rms_sum_ = f.attr_double(g, "control_rms_sum");
   r.contact_rms_sum_ = f.attr_double(g, "contact_rms_sum");
   // Absent from older checkpoints: no precision reached, steps counted from the resume.

@@ -103,6 +103,7 @@ struct ShearSummary {
   std::string control;
   double control_gain = 0, control_force_ratio = 0;
   double wall_seconds = 0;
+  double cpu_seconds = 0;  // user + system CPU time of this run's processes, every thread, resumes included
   std::string slurm_job_id;
   // Counts of docs/model.md, "Measurements" and the run's extent.
   std::int64_t n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0, n_escaped = 0,
@@ -205,6 +206,10 @@ class ShearRun {
   Trajectory trajectory_;
   double fine_radius_ = 0, fine_mass_ = 0, fine_density_ = 0;
   double wall_seconds_before_ = 0;
+  // CPU seconds of the processes before this one (from the checkpoint), and this process's
+  // CPU clock when the run started or was read back.
+  double cpu_seconds_before_ = 0, cpu_at_start_ = 0;
+  double cpu_seconds() const;
   PrecisionStop precision_;  // checkpointed, so that a resumed run stops where the uninterrupted one does
   // Steps of this run: the System's step count at its start, and the fines' sub-steps.
   std::uint64_t first_step_ = 0;

@@ -62,7 +62,7 @@ std::string summary_text(const h5::File& f) {
   std::ostringstream out;
   out.precision(17);
   for (const auto& name : f.attr_names("/summary")) {
-    if (name == "wall_seconds" || name == "units") continue;
+    if (name == "wall_seconds" || name == "cpu_seconds" || name == "units") continue;
     out << name << "=";
     if (name == "coupling" || name == "SLURM_JOB_ID" || name == "v_p_estimator" || name == "trapping" || name == "control" ||
         name == "stopped_by")
@@ -191,7 +191,8 @@ void checkpoint_continues(Coupling coupling) {
   fs::remove(path);
   resumed.check_resume_compatible(o);
   resumed.run();
-  const ShearSummary a = whole.summary(0), b = resumed.summary(0);
+  ShearSummary a = whole.summary(0), b = resumed.summary(0);
+  a.cpu_seconds = b.cpu_seconds = 0;  // the clock, not the run
   EXPECT_EQ(summary_json(a), summary_json(b));
   for (std::size_t k = 0; k < whole.fine_count(); ++k) {
     EXPECT_EQ(whole.fine_y(k), resumed.fine_y(k));

@@ -17,7 +17,7 @@ seconds, `--resume` continues from it, and a finished run removes it.
    sub-cycled coupling renamed:2 and a step in mid-run -- the stage is killed there (exit -9), rerun
    with the same command (it must exit 0), and its output must equal the reference: every
    dataset bit-identical (dtype, shape, bytes) and every attribute identical except
-   wall_seconds, slurm_job_id, slurm_step_id and resumed on the root and /summary. No
+   wall_seconds, cpu_seconds, slurm_job_id, slurm_step_id and resumed on the root and /summary. No
    OUT.tmp.* and no OUT.ckpt.h5 (or its sidecar) may remain, and OUT.xdmf must exist. A kill point that is never reached (the run
    exits 0) is not counted; at least 30 must be exercised over the three stages.
 2. Resume guards: after a kill at renamed:1, resuming with a changed physics option or a
@@ -48,7 +48,7 @@ import stage_harness  # noqa: E402
 TIMEOUT = 60  # s per run
 MIN_KILL_POINTS = 30
 MAX_RENAMED = 16  # renamed:k is tried up to this k (the runs commit ~6 files)
-SKIPPED_ATTRIBUTES = {"wall_seconds", "slurm_job_id", "slurm_step_id", "resumed"}  # on / and /summary
+SKIPPED_ATTRIBUTES = {"wall_seconds", "cpu_seconds", "slurm_job_id", "slurm_step_id", "resumed"}  # on / and /summary
 
 COMMON = ["--quiet", "--threads", "1"]
 # The shear runs record a trajectory (a frame every 0.01 s of the 0.3 s run, the bed's
