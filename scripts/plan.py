@@ -403,9 +403,24 @@ def print_plan(rows, study, cal, cores):
     return total
 
 
+def wall_request(rows, tasks):
+    """HH:MM:SS for the rows' CPU on `tasks` parallel runs (each run on one core's worth of
+    CPU; threads only shorten it): the larger of the total over the tasks and the longest run,
+    times 1.5, rounded up to the quarter hour, at least 15 minutes."""
+    cpu = [r["cpu"] for r in rows if isinstance(r.get("cpu"), (int, float)) and math.isfinite(r["cpu"])]
+    need = 1.5 * max(sum(cpu) / max(1, tasks), max(cpu, default=0.0))
+    quarters = max(1, math.ceil(need / 900))
+    minutes = quarters * 15
+    return f"{minutes // 60:02d}:{minutes % 60:02d}:00"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--commands", required=True, help="the recipe lines of `make -n` for the study")
+    ap.add_argument("--commands", help="the recipe lines of `make -n` for the study")
+    ap.add_argument("--request", metavar="PLAN_JSON", help="print the SLURM wall time (HH:MM:SS) a plan's runs need "
+                    "on --tasks x --cpus cores, and exit")
+    ap.add_argument("--tasks", type=int, default=1)
+    ap.add_argument("--cpus", type=int, default=1)
     ap.add_argument("--todo", help="file listing the targets still to do (default: every run in --commands)")
     ap.add_argument("--study", default="study")
     ap.add_argument("--bin", default="build/bin")
@@ -415,6 +430,12 @@ def main(argv=None):
     ap.add_argument("--a-priori", action="store_true", help="predict from the options alone, ignoring existing files")
     ap.add_argument("--json", help="also write the rows here")
     a = ap.parse_args(argv)
+    if a.request:
+        with open(a.request) as f:
+            print(wall_request(json.load(f)["rows"], a.tasks))
+        return
+    if not a.commands:
+        ap.error("--commands is required")
     with open(a.commands) as f:
         runs = parse_commands(f.read())
     todo = None

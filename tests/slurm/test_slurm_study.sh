@@ -63,8 +63,8 @@ spans.sort()
 overlap = any(spans[i + 1][0] < max(e for _, e in spans[: i + 1]) for i in range(len(spans) - 1))
 assert overlap, "no two stages ran at the same time"
 print(f"(b) {len(spans)} job steps, at least two of them at the same time")
-# (c) the summaries equal those of the local run, bit for bit (wall times and paths aside)
-skip = ("wall", "slurm", "source", "out", "message")
+# (c) the summaries equal those of the local run, bit for bit (wall and CPU times and paths aside)
+skip = ("wall", "cpu_seconds", "slurm", "source", "out", "message")
 compared = 0
 for f in files:
     g = os.path.join(local_dir, os.path.basename(f))
