@@ -15,6 +15,7 @@
 #include "io/progress.hpp"
 #include "stage/driver.hpp"
 #include "stage/integrating.hpp"
+#include "stage/thread_governor.hpp"
 #include "state/checkpoint.hpp"
 
 using namespace percola;
@@ -103,9 +104,11 @@ int main(int argc, char** argv) {
     };
     InvariantGuard guard = guard_for(st.max_P0);
     double guard_p0 = std::max(st.max_P0, s.overburden_pressure());
+    stage::ThreadGovernor governor(threads, "percola-equilibrate");
     auto watch = [&](const System& sys) {
       if (sys.overburden_pressure() > guard_p0) guard = InvariantGuard(sys, {overlap_bound, false, 0, 50}), guard_p0 = sys.overburden_pressure();
       stage::after_step(guard, sys, stg);
+      if (const auto t = governor.after_step()) s.params.threads = *t;  // sys is s
     };
     const auto r = run_equilibration(s, o, st, [&](const System& sys, const EquilibrateState& state) {
       if (state.phase == EquilibratePhase::Verify && verify_start < 0) verify_start = state.strain;

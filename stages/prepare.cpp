@@ -15,6 +15,7 @@
 #include "scene/settle.hpp"
 #include "stage/driver.hpp"
 #include "stage/integrating.hpp"
+#include "stage/thread_governor.hpp"
 #include "state/checkpoint.hpp"
 
 using namespace percola;
@@ -130,6 +131,7 @@ int main(int argc, char** argv) {
     double ke_first = 0;
     // Settling is undriven: the total energy (bed, top wall, its load) may only fall.
     InvariantGuard guard(s, {overlap_bound, true, 1e-4, 50});
+    stage::ThreadGovernor governor(s.params.threads, "percola-prepare");
     const bool ok = no_settle || settle(s, so, state, [&](const System& sys, const SettleState& ss) {
       if (ke_first == 0) ke_first = ss.kinetic_ratio;
       char extra[128];
@@ -144,7 +146,10 @@ int main(int argc, char** argv) {
         });
         cadence.written(sys.time);
       }
-    }, [&](const System& sys) { stage::after_step(guard, sys, st); });
+    }, [&](const System& sys) {
+      stage::after_step(guard, sys, st);
+      if (const auto t = governor.after_step()) s.params.threads = *t;  // sys is s
+    });
     if (!ok)
       throw Error("the bed did not settle within --max-time " + stage::number(so.max_time) + " s (kinetic energy " +
                   stage::number(state.kinetic_ratio) + " m g d per particle, load ratio " +

@@ -14,6 +14,7 @@
 #include "percolation/shear_run.hpp"
 #include "stage/driver.hpp"
 #include "stage/integrating.hpp"
+#include "stage/thread_governor.hpp"
 #include "state/checkpoint.hpp"
 
 using namespace percola;
@@ -132,9 +133,11 @@ int main(int argc, char** argv) {
     std::uint64_t steps = 0;
     // Invariants of every integrating stage (lib/analysis/invariants.hpp), on the System.
     InvariantGuard guard(run->system(), {overlap_bound, false, 0, 50});
+    stage::ThreadGovernor governor(o.threads, "percola-shear");
     while (!run->finished()) {
       run->advance();
       stage::after_step(guard, run->system(), stg);
+      if (const auto t = governor.after_step()) run->set_threads(*t);
       if (++steps % 256 == 0) {
         char extra[160];
         std::snprintf(extra, sizeof extra, "t=%.3fs passes=%lld v_p*=%.4f", run->elapsed(),

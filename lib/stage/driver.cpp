@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -128,6 +129,22 @@ std::string Summary::json(const std::vector<std::pair<std::string, std::string>>
 }
 
 // ---- the stage -----------------------------------------------------------------------------------
+namespace {
+// OpenMP's waiting (docs/model.md, "Threads"): GNU OpenMP threads spin for a long while at
+// every barrier before they sleep, which on a machine with other work keeps a core busy for
+// nothing and, with a descheduled partner, makes a step several times slower. The stages
+// spin briefly instead. libgomp reads its settings once, when it is loaded, so a stage whose
+// environment names neither OMP_WAIT_POLICY nor GOMP_SPINCOUNT (the user's choice wins)
+// starts itself again with GOMP_SPINCOUNT set, before any work.
+constexpr const char* kSpinCount = "10000";
+void settle_openmp_waiting(char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") || std::getenv("GOMP_SPINCOUNT") || !argv || !argv[0]) return;
+  if (setenv("GOMP_SPINCOUNT", kSpinCount, 1) != 0) return;
+  execv("/proc/self/exe", argv);
+  unsetenv("GOMP_SPINCOUNT");  // no /proc: the runtime's default
+}
+}  // namespace
+
 Stage::Stage(std::string name, CLI::App& app) : name_(std::move(name)), app_(app) {
   output_ = {"in", "out", "config", "resume", "threads", "quiet", "checkpoint-every", "help"};
 }
@@ -138,6 +155,7 @@ void Stage::stopping_options(std::vector<std::string> names) { stopping_.insert(
 void Stage::output_options(std::vector<std::string> names) { output_.insert(names.begin(), names.end()); }
 
 std::optional<int> Stage::parse(int argc, char** argv) {
+  settle_openmp_waiting(argv);
   try {
     app_.allow_config_extras(false);  // a typo in a config file is an error, not ignored
     io::last_value_wins(app_);

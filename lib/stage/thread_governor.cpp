@@ -1,0 +1,69 @@
+#include "stage/thread_governor.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+namespace percola::stage {
+
+ThreadGovernor::ThreadGovernor(int requested, std::string program, std::function<double()> clock)
+    : requested_(std::max(1, requested)), current_(std::max(1, requested)), best_(current_),
+      program_(std::move(program)), clock_(std::move(clock)) {
+  if (!clock_)
+    clock_ = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
+  window_start_ = clock_();
+}
+
+std::optional<int> ThreadGovernor::start(Phase p, int threads) {
+  phase_ = p;
+  window_steps_ = 0;
+  window_start_ = clock_();
+  if (threads == current_) return std::nullopt;
+  current_ = threads;
+  return threads;
+}
+
+void ThreadGovernor::decide(double rate_requested, double rate_single) {
+  const int best = rate_requested >= rate_single ? requested_ : 1;
+  if (best != best_ && !program_.empty())
+    std::fprintf(stderr,
+                 best == 1 ? "%s: %d threads ran at %.4g steps/s, 1 thread at %.4g: going on with 1 thread (the cores are "
+                             "busy with other work?); trying %d again from time to time\n"
+                           : "%s: %d threads ran at %.4g steps/s, 1 thread at %.4g: going back to %d threads\n",
+                 program_.c_str(), requested_, rate_requested, rate_single, requested_);
+  if (best != best_) ++switches_, hold_ = kFirstHold;
+  else hold_ = std::min(2 * hold_, kLongestHold);
+  best_ = best;
+  held_ = 0;
+}
+
+std::optional<int> ThreadGovernor::after_step() {
+  if (requested_ == 1) return std::nullopt;
+  ++window_steps_;
+  const double now = clock_();
+  const double elapsed = now - window_start_;
+  if (window_steps_ < kWindowSteps || elapsed < kWindowSeconds) return std::nullopt;
+  const double rate = double(window_steps_) / elapsed;
+  switch (phase_) {
+    case Phase::Warmup:  // the first window (list builds, cold caches) is not counted
+      return start(Phase::Requested, requested_);
+    case Phase::Requested:
+      rate_requested_ = rate;
+      return start(Phase::Single, 1);
+    case Phase::Single:
+      rate_single_ = rate;
+      decide(rate_requested_, rate_single_);
+      return start(Phase::Hold, best_);
+    case Phase::Hold:
+      last_hold_rate_ = rate;
+      if (++held_ < hold_) return start(Phase::Hold, best_);
+      return start(Phase::Trial, best_ == 1 ? requested_ : 1);
+    case Phase::Trial:
+      if (best_ == 1) decide(rate, last_hold_rate_);
+      else decide(last_hold_rate_, rate);
+      return start(Phase::Hold, best_);
+  }
+  return std::nullopt;
+}
+
+}  // namespace percola::stage
