@@ -6,7 +6,7 @@
 # barely move (R = 2 at gd* = 0.003: vp* ~ 0.001, a pass in ~100 s).
 # 64 fines at once: they never meet, and in the tracer (R >= 6.5) they do not act on the bed,
 # so their number changes only how fast passes accumulate (measured below the threshold:
-# results/bench/active_fines.md).
+# results/bench/subcycled.md, "Active fines": 16 and 64 agree, chi2 = 7.1 over 5).
 # `make -f Makefile.study plan STUDY=fig1` prints the predicted cost; the README gives it.
 # Throats on the beds at several gd* show that P_p hardly depends on the shear rate.
 PREPARE_OPTS := --seed 1
