@@ -7,7 +7,7 @@
 namespace percola::stage {
 
 ThreadGovernor::ThreadGovernor(int requested, std::string program, std::function<double()> clock)
-    : requested_(std::max(1, requested)), current_(std::max(1, requested)), best_(current_),
+    : requested_(std::max(1, requested)), current_(requested_), best_(requested_),
       program_(std::move(program)), clock_(std::move(clock)) {
   if (!clock_)
     clock_ = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
@@ -24,7 +24,10 @@ std::optional<int> ThreadGovernor::start(Phase p, int threads) {
 }
 
 void ThreadGovernor::decide(double rate_requested, double rate_single) {
-  const int best = rate_requested >= rate_single ? requested_ : 1;
+  // The other count must be faster by kMargin to take over (window rates scatter by a few
+  // per cent, and two threads on a quiet machine gain only 10-20 %).
+  const int best = best_ == requested_ ? (rate_single > (1 + kMargin) * rate_requested ? 1 : requested_)
+                                       : (rate_requested > (1 + kMargin) * rate_single ? requested_ : 1);
   if (best != best_ && !program_.empty())
     std::fprintf(stderr,
                  best == 1 ? "%s: %d threads ran at %.4g steps/s, 1 thread at %.4g: going on with 1 thread (the cores are "
@@ -39,19 +42,23 @@ void ThreadGovernor::decide(double rate_requested, double rate_single) {
 
 std::optional<int> ThreadGovernor::after_step() {
   if (requested_ == 1) return std::nullopt;
+  if (!started_) {  // from the second step on, the warm-up window at one thread
+    started_ = true;
+    return start(Phase::Warmup, 1);
+  }
   ++window_steps_;
   const double now = clock_();
   const double elapsed = now - window_start_;
   if (window_steps_ < kWindowSteps || elapsed < kWindowSeconds) return std::nullopt;
   const double rate = double(window_steps_) / elapsed;
   switch (phase_) {
-    case Phase::Warmup:  // the first window (list builds, cold caches) is not counted
-      return start(Phase::Requested, requested_);
-    case Phase::Requested:
-      rate_requested_ = rate;
+    case Phase::Warmup:  // the first window (list builds, cold caches), at one thread, is not counted
       return start(Phase::Single, 1);
     case Phase::Single:
       rate_single_ = rate;
+      return start(Phase::Requested, requested_);
+    case Phase::Requested:
+      rate_requested_ = rate;
       decide(rate_requested_, rate_single_);
       return start(Phase::Hold, best_);
     case Phase::Hold:

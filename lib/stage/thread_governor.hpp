@@ -1,7 +1,8 @@
 #pragma once
 // Never slower than one thread (docs/model.md, "Threads"). A stage asked for N > 1 threads
-// measures its own step rate: a first window at N threads, one at 1 thread, then it goes on
-// with the faster and, from time to time, tries the other for one window again. On a machine
+// measures its own step rate: after a first window at one thread (not counted), a window at
+// one thread and one at N, then it goes on with the faster (N unless one thread is faster by
+// kMargin) and, from time to time, tries the other for one window again. On a machine
 // whose other cores are busy, N threads can run several times slower than one (a thread
 // that waits at every barrier for a descheduled one); the governor then drops to one thread
 // and says so on stderr. The engine's results do not depend on the number of threads, so
@@ -29,6 +30,7 @@ class ThreadGovernor {
   // Windows at the chosen count between two trials of the other, doubling from the first
   // to the largest while the choice stands.
   static constexpr int kFirstHold = 8, kLongestHold = 128;
+  static constexpr double kMargin = 0.05;
 
  private:
   enum class Phase { Warmup, Requested, Single, Hold, Trial };
@@ -42,6 +44,7 @@ class ThreadGovernor {
   double window_start_ = 0, rate_requested_ = 0, rate_single_ = 0, last_hold_rate_ = 0;
   std::int64_t window_steps_ = 0, switches_ = 0;
   int hold_ = kFirstHold, held_ = 0;
+  bool started_ = false;
 };
 
 }  // namespace percola::stage

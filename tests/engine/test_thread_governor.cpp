@@ -60,6 +60,19 @@ TEST(ThreadGovernor, DropsToOneThreadWhenTwoRunSlower) {
   EXPECT_GT(rate, 0.95 / m.step_1);
 }
 
+TEST(ThreadGovernor, KeepsTheRequestedCountWithinItsMargin) {
+  FakeMachine m;
+  m.step_1 = 1e-3, m.step_2 = 1.03e-3;  // one thread 3 % faster: within the window's scatter
+  ThreadGovernor g = governor(m);
+  m.run(g, 100000);
+  EXPECT_EQ(m.threads, 2);
+  EXPECT_EQ(g.switches(), 0);
+  m.step_2 = 1.1e-3;  // 10 % faster: beyond the margin
+  m.run(g, 100000);
+  EXPECT_EQ(m.threads, 1);
+  EXPECT_EQ(g.switches(), 1);
+}
+
 TEST(ThreadGovernor, FollowsTheLoadBackUp) {
   FakeMachine m;
   m.step_1 = 1e-3, m.step_2 = 3.5e-3;
