@@ -29,8 +29,8 @@ GDSTARS_r7 := 0.02258 0.06773 0.2258 0.6773 2.258
 RATIOS_r7  := 7
 STATIC_r7  := no
 THROATS_GDSTARS_r7 := none
-PREPARE_OPTS_y5e6 := --young 5e6
-PREPARE_OPTS_y5e8 := --young 5e8
+PREPARE_OPTS_y5e6 := --youngs-modulus 5e6
+PREPARE_OPTS_y5e8 := --youngs-modulus 5e8
 $(foreach b,y5e6 y5e8,$(eval GDSTARS_$(b) := 0.4 1 1.5)$(eval RATIOS_$(b) := 3 8)$(eval STATIC_$(b) := no)$(eval THROATS_GDSTARS_$(b) := none))
 # The magenta rates are below the threshold's slow regime: 5 % there too.
 $(foreach R,$(BELOW_RT),$(foreach g,$(GDSTARS_d2.5) $(GDSTARS_d10) $(GDSTARS_d15) $(GDSTARS_g4.91) $(GDSTARS_g19.62) $(GDSTARS_g29.43) 0.02258 0.06773,$(eval SHEAR_OPTS_R$(R)_GD$(g) := --target-stderr 0.05)))

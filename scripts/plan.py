@@ -102,7 +102,7 @@ class Scene:
         self.d = last(opts, "d", D_DEFAULT)
         self.g = last(opts, "gravity", G_DEFAULT)
         lx, lz, height = last(opts, "lx", 20.0), last(opts, "lz", 10.0), last(opts, "height", 20.0)
-        self.young = last(opts, "young", DEFAULTS["young"])
+        self.young = last(opts, "youngs-modulus", DEFAULTS["young"])
         self.poisson = last(opts, "poisson", DEFAULTS["poisson"])
         self.density = last(opts, "density", DEFAULTS["density"])
         self.dt_fraction = last(opts, "dt-fraction", DEFAULTS["dt_fraction"])
