@@ -635,7 +635,8 @@ def trajectory_run(group):
     with_frames = []
     for r in group.sheared:
         run = percola_open_run(r.path)
-        if run.trajectory and run.trajectory.get("frames", 0) > 1:
+        # (A compact record, scripts/records.py, keeps the trajectory but not the final state.)
+        if run.trajectory and run.trajectory.get("frames", 0) > 1 and "position" in run.particles:
             with_frames.append((r, run))
     return with_frames[len(with_frames) // 2] if with_frames else None
 
@@ -667,7 +668,7 @@ def figure_trajectories(study, directory):
     for g in study.groups:
         picked = trajectory_run(g)
         if picked is None:
-            f.notes.append(f"{g.display(unicode=False)}: no shear run with a trajectory")
+            f.notes.append(f"{g.display(unicode=False)}: no shear run with a trajectory and its final state")
         else:
             rows.append((g, *picked))
     n = max(1, len(rows))

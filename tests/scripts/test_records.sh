@@ -1,0 +1,94 @@
+#!/bin/bash
+# A study's records (scripts/records.py), on a copy of the finished ci study (run by `make -f
+# Makefile.study test` after it), with one shear run killed after its third checkpoint:
+# 1. `records` packs every finished run and the killed run's checkpoint, each record smaller
+#    than its output, and packing twice writes the same bytes;
+# 2. `records-report` from the records alone gives the fit table of the cache's study, byte
+#    for byte, and lists the run still to do;
+# 3. `restore` into an empty study folder remakes the beds, after which make has exactly the
+#    killed run, the fit and the report to do; the run resumes from the restored checkpoint
+#    and ends identical to the uninterrupted run (every summary value, the final state);
+# 4. a record whose options differ from the study's now is not restored.
+#
+#   bash tests/scripts/test_records.sh [BUILD]
+set -u
+BUILD=${1:-build}
+SRC=results/ci
+[ -s $SRC/report.md ] || { echo "test_records: run the ci study first ($SRC/report.md missing)" >&2; exit 1; }
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+failures=0
+fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
+study() { local r=$1; shift; make --no-print-directory -f Makefile.study STUDY=ci RESULTS="$r" BUILD="$BUILD" "$@"; }
+mkdir -p "$TMP/a/ci"
+cp -a $SRC/. "$TMP/a/ci/"
+NAME=shear-base-R3-gd0.1-base.h5
+T=$TMP/a/ci/cache/$NAME
+cp "$T" "$TMP/uninterrupted.h5"
+rm -f "$T" "$T.json"
+PERCOLA_FAULT=renamed:3 study "$TMP/a" "$T" > "$TMP/kill.log" 2>&1 && fail "the run with PERCOLA_FAULT=renamed:3 was not killed"
+[ -s "$T.ckpt.h5" ] || fail "the killed run left no checkpoint"
+
+# 1. Pack.
+study "$TMP/a" records > "$TMP/pack.log" 2>&1 || fail "records failed: $(tail -n 2 "$TMP/pack.log")"
+R=$TMP/a/ci/records
+[ -s "$R/in-flight/$NAME.ckpt.h5" ] || fail "the killed run's checkpoint is not in the records"
+[ -e "$R/$NAME" ] && fail "the killed run has a record of a finished run"
+n_out=$(ls "$TMP/a/ci/cache" | grep -v '\.ckpt\.h5$' | grep -c '^\(shear\|eq\|throats\)-.*\.h5$')
+n_rec=$(ls "$R" | grep -c '^\(shear\|eq\|throats\)-.*\.h5$')
+[ "$n_rec" = "$n_out" ] || fail "$n_rec records of $n_out finished shear, equilibrate and throats outputs"
+for f in "$R"/shear-*.h5 "$R"/eq-*.h5; do
+  [ "$(stat -c %s "$f")" -lt "$(stat -c %s "$TMP/a/ci/cache/$(basename "$f")")" ] || fail "$(basename "$f"): its record is not smaller"
+done
+(cd "$R" && find . -type f | sort | xargs md5sum) > "$TMP/first.md5"
+study "$TMP/a" records > /dev/null 2>&1
+(cd "$R" && find . -type f | sort | xargs md5sum) > "$TMP/second.md5"
+cmp -s "$TMP/first.md5" "$TMP/second.md5" || fail "packing twice wrote different bytes: $(diff "$TMP/first.md5" "$TMP/second.md5" | head -n 4)"
+
+# 2. The report from the records alone.
+mkdir -p "$TMP/b/ci" && cp -a "$R" "$TMP/b/ci/records"
+study "$TMP/b" records-report > "$TMP/report.log" 2>&1 || fail "records-report failed: $(tail -n 3 "$TMP/report.log")"
+# The fit table of the cache's study (without the killed run), made from the cache.
+mkdir -p "$TMP/c" && "$BUILD/bin/percola-fit" $(ls "$TMP"/a/ci/cache/shear-*.h5 "$TMP"/a/ci/cache/throats-*.h5 | grep -v '\.ckpt\.h5$' | sed 's/^/--in /') \
+  --table "$TMP/c/fit.md" --out "$TMP/c/fit.h5" --quiet > /dev/null 2>&1 || fail "percola-fit on the cache failed"
+cmp -s "$TMP/b/ci/fit.md" "$TMP/c/fit.md" || fail "the fit table from the records differs from the cache's: $(diff "$TMP/b/ci/fit.md" "$TMP/c/fit.md" | head -n 6)"
+grep -q "^## Missing inputs" "$TMP/b/ci/report.md" && grep -q "$NAME" "$TMP/b/ci/report.md" ||
+  fail "the report from the records does not list the run still to do"
+
+# 3. Restore into an empty study folder, then go on.
+mkdir -p "$TMP/d/ci" && cp -a "$R" "$TMP/d/ci/records"
+study "$TMP/d" restore > "$TMP/restore.log" 2>&1 || fail "restore failed: $(tail -n 3 "$TMP/restore.log")"
+got=$(study "$TMP/d" -n all 2>/dev/null | sed -n 's/^echo "percola: [a-z ]* -> \(.*\)" >&2$/\1/p' | sed "s|^$TMP/d/ci/||" | sort)
+want=$(printf '%s\n' "cache/$NAME" cache/fit.h5 "" | sort)
+[ "$got" = "$want" ] || fail "after restore make would run
+$got
+instead of
+$want"
+D=$TMP/d/ci/cache/$NAME
+[ -s "$D.ckpt.h5" ] || fail "restore did not put the checkpoint back"
+study "$TMP/d" "$D" > "$TMP/resume.log" 2>&1 || fail "the restored run failed: $(tail -n 3 "$TMP/resume.log")"
+grep -q "changed since its checkpoint" "$TMP/resume.log" && fail "the restored checkpoint was dropped as stale"
+/usr/bin/python3 - "$TMP/uninterrupted.h5" "$D" <<'EOF' || fail "the resumed run differs from the uninterrupted one"
+import sys, h5py, numpy as np
+a, b = h5py.File(sys.argv[1], "r"), h5py.File(sys.argv[2], "r")
+sa, sb = dict(a["summary"].attrs), dict(b["summary"].attrs)
+bad = [k for k in sa if k not in ("cpu_seconds", "wall_seconds") and (k not in sb or str(sa[k]) != str(sb[k]))]
+for name in ("particles/position", "particles/velocity", "passes/exit_time", "trajectory/fine_position"):
+    if not np.array_equal(a[name][()], b[name][()], equal_nan=True):
+        bad.append(name)
+if bad:
+    print("differ:", bad, file=sys.stderr)
+    sys.exit(1)
+EOF
+
+# 4. Options changed since the records were made: that run is left out (make runs it afresh).
+mkdir -p "$TMP/e/ci" && cp -a "$R" "$TMP/e/ci/records"
+study "$TMP/e" restore SHEAR_OPTS_R8=--trap-fraction=0.11 > "$TMP/restore-edit.log" 2>&1 ||
+  fail "restore with edited options failed: $(tail -n 3 "$TMP/restore-edit.log")"
+n8=$(ls "$TMP/e/ci/cache" | grep -c '^shear-base-R8-.*\.h5$')
+n3=$(ls "$TMP/e/ci/cache" | grep -c '^shear-base-R3-.*\.h5$')
+[ "$n8" = 0 ] && [ "$n3" -gt 0 ] || fail "with SHEAR_OPTS_R8 edited, restore put back $n8 R = 8 runs and $n3 R = 3 runs"
+grep -q "differ from the study's now" "$TMP/restore-edit.log" || fail "restore did not say why it left the R = 8 runs out"
+
+if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
+echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored"
