@@ -14,6 +14,7 @@ exact laws (exponents a = b = 1).
 
 import math
 import os
+import re
 import sys
 from dataclasses import dataclass
 
@@ -307,11 +308,187 @@ def comparisons(study, law_vrms):
     else:
         rows.append(Comparison(q, "1", "—", not_measured(law_vrms.reason)))
 
+    rows.extend(bulk_drift_exponents(study))
     rows.append(monotonic_in_R(study))
+    rows.append(c2_decreasing(study))
+    rows.append(collapse_onto_eq3(study))
     rows.extend(static_c1(study))
     rows.append(scaling_with_d_and_g(study))
     rows.append(fine_density_effect(study))
+    rows.append(restitution_on_fluctuation_law(study))
     return rows
+
+
+# Defaults of percola-shear (docs/model.md): the base runs that the variants are set against.
+DEFAULT_RESTITUTION, DEFAULT_FINE_DENSITY = 0.8, 2500.0
+
+
+def base_runs(study):
+    """The runs of the study's default d, g, bed-fine restitution and fine density (those of
+    its largest group of equal d and g), sheared and with a drift."""
+    runs = [r for r in study.runs if not r.is_static]
+    if not runs:
+        return []
+    dg = max({(number(r.d), number(r.g)) for r in runs},
+             key=lambda k: sum(1 for r in runs if (number(r.d), number(r.g)) == k))
+    return [r for r in runs if (number(r.d), number(r.g)) == dg
+            and same_value(r.restitution_bed_fine, DEFAULT_RESTITUTION)
+            and (not is_finite(r.fine_density) or same_value(r.fine_density, DEFAULT_FINE_DENSITY))]
+
+
+def joint_power_law(points):
+    """y = A_k x^-e with one exponent for all classes k, by weighted least squares in ln y
+    (sigma of ln y = sigma_y / y): (e, stderr, stderr scaled by sqrt(chi2_red), chi2_red, n),
+    or None with fewer than 2 points in some class or no spread of x."""
+    pts = [(k, x, y, sy) for k, x, y, sy in points if x > 0 and y > 0 and is_finite(sy) and sy > 0]
+    pts = [p for p in pts if sum(1 for q in pts if q[0] == p[0]) >= 2]
+    classes = sorted({k for k, *_ in pts})
+    if not classes or len(pts) <= len(classes):
+        return None
+    A = np.zeros((len(pts), len(classes) + 1))
+    b = np.zeros(len(pts))
+    for i, (k, x, y, sy) in enumerate(pts):
+        w = y / sy
+        A[i, classes.index(k)] = w
+        A[i, -1] = -math.log(x) * w
+        b[i] = math.log(y) * w
+    if all(len({x for k2, x, _, _ in pts if k2 == k}) < 2 for k in classes):
+        return None
+    coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    chi2 = float(np.sum((A @ coef - b) ** 2))
+    dof = len(pts) - len(classes) - 1
+    chi2_red = chi2 / dof if dof > 0 else NAN
+    e = float(math.sqrt(cov[-1, -1]))
+    return float(coef[-1]), e, e * math.sqrt(chi2_red) if is_finite(chi2_red) else NAN, chi2_red, len(pts)
+
+
+def bulk_drift_exponents(study):
+    """vd* against gd* and vrms* for gd* >= 0.4 (vrms* >= 0.4), from the bulk drift v_d of each
+    run (docs/model.md, "Measurements"); the fit file's a and b are those of the transit v_p."""
+    rows = []
+    runs = [r for r in base_runs(study) if is_finite(r.v_d_star) and is_finite(r.v_d_star_stderr)]
+    for q, xname, lo in (("bulk drift: exponent a of vd* ∝ gd*^-a (gd* >= 0.4)", "gamma_dot_star", 0.4),
+                         ("bulk drift: exponent b of vd* ∝ vrms*^-b (vrms* >= 0.4)", "v_rms_star", 0.4)):
+        pts = [(number(r.R), getattr(r, xname), r.v_d_star, r.v_d_star_stderr) for r in runs
+               if r.gamma_dot_star >= 0.4 and getattr(r, xname) >= lo]
+        law = joint_power_law(pts)
+        if law is None:
+            rows.append(Comparison(q, "1", "—", not_measured("fewer than 2 runs with a bulk drift at some R in the range")))
+            continue
+        v, e, es, chi2_red, n = law
+        err = max(e, es) if is_finite(es) else e
+        rows.append(Comparison(q, "1", fmt_pm(v, err), verdict(v, err, 1.0, 0.0),
+                               f"one exponent, a prefactor per R; {n} points; chi2_red = {fmt(chi2_red, 3)}"
+                               + ("; error scaled by sqrt(chi2_red)" if err > e else "")))
+    return rows
+
+
+def low_shear_groups(study):
+    """(group, c2 (value, stderr), C, data) of the fit's groups at the default d, g and e whose
+    low-shear fit (Eq. 2) was made."""
+    out = []
+    base = {id(r) for r in base_runs(study)}
+    for g in study.groups:
+        if g.fit is None or not any(id(r) in base for r in g.runs):
+            continue
+        low = g.fit.node.sub("low_shear")
+        c2, C = low.param("c2"), low.param("C")
+        if low.fitted() and c2 is not None and C is not None and all(is_finite(x) for x in c2[:2]):
+            out.append((g, c2, C, g.fit.node.sub("data")))
+    return out
+
+
+def c2_decreasing(study):
+    q = "c2 decreases with R (below the threshold)"
+    fits = low_shear_groups(study)
+    if len(fits) < 2:
+        return Comparison(q, "decreasing", "—", not_measured(f"low-shear fits at {len(fits)} R; 2 or more needed"))
+    R = np.array([g.R for g, *_ in fits])
+    c2 = np.array([c[0] for _, c, *_ in fits])
+    w = 1 / np.array([max(c[1], 1e-12) for _, c, *_ in fits]) ** 2
+    A = np.vstack([np.ones_like(R), R]).T * np.sqrt(w)[:, None]
+    coef, *_ = np.linalg.lstsq(A, c2 * np.sqrt(w), rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    slope, err = float(coef[1]), float(math.sqrt(cov[1, 1]))
+    chi2 = float(np.sum((A @ coef - c2 * np.sqrt(w)) ** 2))
+    if len(fits) > 2 and chi2 / (len(fits) - 2) > 1:
+        err *= math.sqrt(chi2 / (len(fits) - 2))
+    values = ", ".join(f"{number(r)}: {fmt_pm(c[0], c[1])}" for r, (_, c, *_) in zip(R, fits))
+    verdict_text = AGREES if slope + 2 * err < 0 else DISAGREES
+    how = "decreasing by more than 2 sigma" if slope + 2 * err < 0 else (
+        "increasing" if slope - 2 * err > 0 else "slope within 2 sigma of 0: not shown")
+    return Comparison(q, "decreasing", f"dc2/dR = {fmt_pm(slope, err)}", verdict_text,
+                      f"weighted straight line through c2(R) ({values}); {how}")
+
+
+def chi2_survival(x, k):
+    """P(chi2_k > x) by the Wilson-Hilferty cube-root normal approximation (at p = 0.01 within
+    0.0003 of the exact value for k = 1 to 100)."""
+    z = ((x / k) ** (1 / 3) - (1 - 2 / (9 * k))) / math.sqrt(2 / (9 * k))
+    return 0.5 * math.erfc(z / math.sqrt(2))
+
+
+def collapse_onto_eq3(study):
+    """The low-shear points of every R rescaled by its fitted C: v_p/v_ps = vp*/c1 against
+    gd' = -C gd*, against Eq. 3, v' = gd' (1 - exp(-1/gd')). chi2 over all R, one C per R fitted."""
+    q = "collapse of the low-shear points onto Eq. 3 (chi2_red over all R)"
+    fits = low_shear_groups(study)
+    chi2, n = 0.0, 0
+    for g, c2, C, data in fits:
+        c1 = 0.09 * math.sqrt(g.R)
+        gd, vp, ve, used = (data.data.get(k) for k in ("gamma_dot_star", "v_p_star", "v_p_star_stderr", "used_low_shear"))
+        if gd is None or vp is None or ve is None or used is None:
+            continue
+        for x, y, sy, u in zip(np.ravel(gd), np.ravel(vp), np.ravel(ve), np.ravel(used)):
+            if not u or not (x > 0) or not (sy > 0):
+                continue
+            xp = -C[0] * x
+            chi2 += ((y / c1 - xp * -math.expm1(-1 / xp)) / (sy / c1)) ** 2
+            n += 1
+    dof = n - len(fits)
+    if not fits or dof < 1:
+        return Comparison(q, "one curve", "—", not_measured(f"{n} low-shear points in {len(fits)} fitted R; more points than R needed"))
+    p = chi2_survival(chi2, dof)
+    return Comparison(q, "one curve", f"chi2_red = {fmt(chi2 / dof, 3)} ({dof} dof, p = {fmt(p, 2)})",
+                      AGREES if p > 0.01 else DISAGREES,
+                      f"{n} points at {len(fits)} R, each R's C from percola-fit; agreement: p > 0.01")
+
+
+def restitution_on_fluctuation_law(study):
+    """Runs at another bed-fine restitution (gd* >= 0.4) against the default restitution's
+    vp* = B_R vrms*^-b at the same R (the fit file's high_shear_fluctuation)."""
+    q = "restitution points on the vp* ∝ 1/vrms* law of their R"
+    fit = study.fit
+    runs = [r for r in study.runs if not r.is_static and r.has_v_p and r.gamma_dot_star >= 0.4
+            and is_finite(r.restitution_bed_fine) and not same_value(r.restitution_bed_fine, DEFAULT_RESTITUTION)]
+    if not runs:
+        return Comparison(q, "on the law", "—", not_measured("no runs at another bed-fine restitution at gd* >= 0.4"))
+    if fit is None:
+        return Comparison(q, "on the law", "—", not_measured("no fit file"))
+    node = fit.root.sub("high_shear_fluctuation")
+    b = node.param("b")
+    if not node.fitted() or b is None:
+        return Comparison(q, "on the law", "—", not_measured("vp* = B_R vrms*^-b not fitted"))
+    checked, bad, worst = 0, [], 0.0
+    for r in runs:
+        ref = next((g for g in study.groups if same_value(g.R, r.R) and same_value(g.key[1], r.d) and same_value(g.key[2], r.g)
+                    and same_value(g.key[3], DEFAULT_RESTITUTION) and g.fit is not None), None)
+        B = ref.fit.node.sub("high_shear_fluctuation").param("B") if ref is not None else None
+        if B is None or not is_finite(B[0]):
+            continue
+        model = B[0] * r.v_rms_star ** -b[0]
+        pull = (r.v_p_star - model) / r.v_p_star_stderr
+        checked += 1
+        worst = max(worst, abs(pull))
+        if abs(pull) > 2:
+            bad.append(f"e = {number(r.restitution_bed_fine)}, R = {number(r.R)}, gd* = {fmt(r.gamma_dot_star, 3)}: {pull:+.1f} sigma")
+    if checked == 0:
+        return Comparison(q, "on the law", "—", not_measured("no B_R fitted at the R of the restitution runs"))
+    return Comparison(q, "on the law", f"{checked - len(bad)} of {checked} within 2 sigma (largest |pull| {worst:.1f})",
+                      AGREES if not bad else DISAGREES,
+                      "pull = (vp* - B_R vrms*^-b) / its error, B_R and b from the default restitution's fit"
+                      + ("; " + "; ".join(bad[:3]) if bad else ""))
 
 
 def levels(runs, tol=1e-3):
@@ -389,29 +566,54 @@ def static_c1(study):
     return rows
 
 
+def data(node, name):
+    v = node.data.get(name)
+    return np.asarray(v, dtype=float).ravel() if isinstance(v, np.ndarray) else None
+
+
 def scaling_with_d_and_g(study):
+    """Runs at another d or g against the default d and g at the same R: the run at the same gd*
+    where there is one, else the default's low-shear fit (Eq. 2 with its c2; vp* = c1 where
+    P_p = 1) within the fitted range of gd*."""
     q = "vp* unchanged by d (2.5–15 mm) and g (4.9–29 m/s²) at fixed R, gd*"
-    pairs, bad = 0, []
-    keyed = {}
-    for r in study.runs:
-        if r.has_v_p and is_finite(r.v_p_star_stderr):
-            keyed.setdefault((number(r.R), number(r.restitution_bed_fine)), []).append(r)
-    for runs in keyed.values():
-        for gd, rs in levels(runs):
-            dg = {(number(r.d), number(r.g)) for r in rs}
-            if len(dg) < 2:
+    base = base_runs(study)
+    if not base:
+        return Comparison(q, "unchanged", "—", not_measured("no sheared runs"))
+    d0, g0 = base[0].d, base[0].g
+    others = [r for r in study.runs if not r.is_static and r.has_v_p and is_finite(r.v_p_star_stderr)
+              and same_value(r.restitution_bed_fine, DEFAULT_RESTITUTION)
+              and not (same_value(r.d, d0) and same_value(r.g, g0))]
+    checked, bad, by_curve = 0, [], 0
+    for r in others:
+        same = [b for b in base if same_value(b.R, r.R) and b.has_v_p and is_finite(b.v_p_star_stderr)
+                and abs(b.gamma_dot_star - r.gamma_dot_star) <= 1e-3 * r.gamma_dot_star]
+        if same:
+            ref, sigma = same[0].v_p_star, math.hypot(r.v_p_star_stderr, same[0].v_p_star_stderr)
+        else:
+            grp = next((g for g in study.groups if same_value(g.R, r.R) and same_value(g.key[1], d0)
+                        and same_value(g.key[2], g0) and same_value(g.key[3], DEFAULT_RESTITUTION)), None)
+            low = grp.fit.node.sub("low_shear") if grp is not None and grp.fit is not None else None
+            if low is None:
                 continue
-            ref = max(rs, key=lambda r: sum(1 for x in rs if same_value(x.d, r.d) and same_value(x.g, r.g)))
-            for r in rs:
-                if same_value(r.d, ref.d) and same_value(r.g, ref.g):
+            if grp.fit.free_sifting:
+                ref = 0.09 * math.sqrt(r.R)
+            else:
+                x, y = data(low, "curve_gamma_dot_star"), data(low, "curve_v_p_star")
+                top = as_float(low.attrs.get("gamma_dot_star_max"))
+                if not low.fitted() or x is None or y is None or (is_finite(top) and r.gamma_dot_star > top * 1.001):
                     continue
-                pairs += 1
-                if abs(r.v_p_star - ref.v_p_star) > 2 * math.hypot(r.v_p_star_stderr, ref.v_p_star_stderr):
-                    bad.append(f"R = {number(r.R)}, gd* = {fmt(gd, 3)}, d = {number(r.d)} m, g = {number(r.g)}")
-    if pairs == 0:
-        return Comparison(q, "unchanged", "—", not_measured("d and g are not varied at a common R and gd*"))
-    return Comparison(q, "unchanged", f"{pairs - len(bad)} of {pairs} pairs within 2 sigma",
-                      AGREES if not bad else DISAGREES, "; ".join(bad[:3]))
+                ref = float(np.exp(np.interp(math.log(r.gamma_dot_star), np.log(x), np.log(y))))
+            sigma = r.v_p_star_stderr
+            by_curve += 1
+        checked += 1
+        if abs(r.v_p_star - ref) > 2 * sigma:
+            bad.append(f"R = {number(r.R)}, d = {number(r.d)} m, g = {number(r.g)}: {(r.v_p_star - ref) / sigma:+.1f} sigma")
+    if checked == 0:
+        return Comparison(q, "unchanged", "—", not_measured(
+            "no run at another d or g with a run or a low-shear fit of the default d and g to compare with"))
+    return Comparison(q, "unchanged", f"{checked - len(bad)} of {checked} within 2 sigma", AGREES if not bad else DISAGREES,
+                      f"{checked - by_curve} against a run at the same gd*, {by_curve} against the default's low-shear fit"
+                      + ("; " + "; ".join(bad[:3]) if bad else ""))
 
 
 def fine_density_effect(study):
@@ -776,13 +978,30 @@ def figures_section(figures):
     return "\n".join(text)
 
 
+SHEAR_NAME = re.compile(r"^shear-(?P<bed>.+?)-R(?P<R>[0-9.]+)-(?:gd(?P<g>[^-]+)|static)-(?P<v>[^-]+)\.h5$")
+
+
 def notes_section(study):
-    lines = []
+    """The named inputs not found. A study still running (more than 10 missing) gets one line
+    per bed, variant and R with the shear rates still to do (Makefile.study's file names)."""
+    if len(study.missing) <= 10:
+        lines = [f"- missing {role} file: `{path}` (named on the command line, not found; left out)"
+                 for role, path in study.missing]
+        return "## Missing inputs\n\n" + "\n".join(lines) + "\n" if lines else ""
+    todo, other = {}, {}
     for role, path in study.missing:
-        lines.append(f"- missing {role} file: `{path}` (named on the command line, not found; left out)")
-    if not lines:
-        return ""
-    return "## Missing inputs\n\n" + "\n".join(lines) + "\n"
+        m = SHEAR_NAME.match(os.path.basename(path)) if role == "shear" else None
+        if m:
+            todo.setdefault((m["bed"], m["v"], float(m["R"])), []).append(m["g"] or "static")
+        else:
+            other[role] = other.get(role, 0) + 1
+    n_shear = sum(len(v) for v in todo.values())
+    lines = [f"{n_shear} of the {n_shear + len(study.runs)} planned shear runs are not done yet, and "
+             f"the tables and figures show only what is. Still to do, by bed, variant and R (gd*):\n"]
+    lines += [f"- bed `{bed}`, variant `{v}`, R = {fmt(R, 3)}: {', '.join(gs)}" for (bed, v, R), gs in sorted(todo.items())]
+    if other:
+        lines.append("\nOther inputs not found: " + ", ".join(f"{n} {role}" for role, n in sorted(other.items())) + ".")
+    return "## Runs still to do\n\n" + "\n".join(lines) + "\n"
 
 
 def cost_section(study, plan_rows):

@@ -86,7 +86,7 @@ def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, dur
         trap = trap_scale / gamma_dot if gamma_dot > 0 else float("nan")
         values = dict(
             R=R, d=D, g=G, gamma_dot=gamma_dot, gamma_dot_star=gamma_dot * math.sqrt(D / G), v_p=-vp * v,
-            v_p_star=vp, v_p_stderr=vp_err * v, v_p_star_stderr=vp_err, v_rms=vrms * v, v_rms_star=vrms,
+            v_p_star=vp, v_p_stderr=vp_err * v, v_p_star_stderr=vp_err, v_d_star=vp, v_d_star_stderr=vp_err, v_rms=vrms * v, v_rms_star=vrms,
             v_rms_star_stderr=0.03 * vrms, v_rms_bed=0.5 * gd * v, v_rms_bed_star=0.5 * gd, mean_trap_time=trap,
             phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=0.8, fine_density=2500.0,
             max_overlap_ratio=0.01, dt_bed=2e-5, dt_fine=2e-5 / R, dt_fraction=0.2, kappa=1.0, wall_seconds=30.0,
@@ -294,6 +294,13 @@ class StudyReport(unittest.TestCase):
         self.assertEqual(verdict_of(rows, "P_p(R = 7)"), "agrees")
         self.assertEqual(verdict_of(rows, "static free-sifting vp*"), "agrees")  # vp* = 0.09 sqrt(7)
         self.assertEqual(verdict_of(rows, "vp* grows monotonically"), "agrees")
+        # The bulk drift equals vp* here: a = 1 exactly, b = 2/3.
+        self.assertEqual(verdict_of(rows, "bulk drift: exponent a "), "agrees")
+        self.assertEqual(verdict_of(rows, "bulk drift: exponent b "), "disagrees")
+        # R = 2 follows Eq. 2 exactly: its low-shear points collapse onto Eq. 3; one R has no c2 trend.
+        self.assertEqual(verdict_of(rows, "collapse of the low-shear points"), "agrees")
+        self.assertTrue(verdict_of(rows, "c2 decreases with R").startswith("not measured in this study ("))
+        self.assertTrue(verdict_of(rows, "restitution points").startswith("not measured in this study ("))
         self.assertTrue(verdict_of(rows, "gd* of the peak of vp*, R = 6.5").startswith("not measured in this study ("))
         for r in rows:
             self.assertTrue(r[3] in ("agrees", "disagrees") or r[3].startswith("not measured in this study ("), r)
