@@ -485,7 +485,7 @@ def restitution_on_fluctuation_law(study):
             bad.append(f"e = {number(r.restitution_bed_fine)}, R = {number(r.R)}, gd* = {fmt(r.gamma_dot_star, 3)}: {pull:+.1f} sigma")
     if checked == 0:
         return Comparison(q, "on the law", "—", not_measured("no B_R fitted at the R of the restitution runs"))
-    return Comparison(q, "on the law", f"{checked - len(bad)} of {checked} within 2 sigma (largest |pull| {worst:.1f})",
+    return Comparison(q, "on the law", f"{checked - len(bad)} of {checked} within 2 sigma (the farthest {worst:.1f} sigma)",
                       AGREES if not bad else DISAGREES,
                       "pull = (vp* - B_R vrms*^-b) / its error, B_R and b from the default restitution's fit"
                       + ("; " + "; ".join(bad[:3]) if bad else ""))

@@ -42,12 +42,12 @@ def c1(R):
     return 0.09 * math.sqrt(R)
 
 
-def low_shear_v_p_star(gd, R):
+def low_shear_v_p_star(gd, R, passing=None, c2=C2):
     """Letter Eq. 2 in scaled form (lib/fit/models.hpp)."""
-    log_pp = math.log(PASSING[R])
+    log_pp = math.log((passing or PASSING)[R])
     if log_pp == 0:
         return c1(R)
-    x = -c1(R) * C2 * log_pp / gd
+    x = -c1(R) * c2 * log_pp / gd
     return c1(R) * -math.expm1(-x) / x
 
 
@@ -77,18 +77,18 @@ def write_state_groups(f):
     par.attrs["integrator"] = np.bytes_("improved")
 
 
-def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, durations=False):
-    v = math.sqrt(G * D)
-    gamma_dot = gd * math.sqrt(G / D)
+def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, durations=False, d=D, e=0.8):
+    v = math.sqrt(G * d)
+    gamma_dot = gd * math.sqrt(G / d)
     with h5py.File(path, "w") as f:
         provenance(f, "shear", f'in="eq.h5"\nR={R}\ngamma-dot={gamma_dot}\ncoupling="two-way"\npasses={n_passes}\nkappa=1\n')
         s = f.create_group("summary")
         trap = trap_scale / gamma_dot if gamma_dot > 0 else float("nan")
         values = dict(
-            R=R, d=D, g=G, gamma_dot=gamma_dot, gamma_dot_star=gamma_dot * math.sqrt(D / G), v_p=-vp * v,
+            R=R, d=d, g=G, gamma_dot=gamma_dot, gamma_dot_star=gamma_dot * math.sqrt(d / G), v_p=-vp * v,
             v_p_star=vp, v_p_stderr=vp_err * v, v_p_star_stderr=vp_err, v_d_star=vp, v_d_star_stderr=vp_err, v_rms=vrms * v, v_rms_star=vrms,
             v_rms_star_stderr=0.03 * vrms, v_rms_bed=0.5 * gd * v, v_rms_bed_star=0.5 * gd, mean_trap_time=trap,
-            phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=0.8, fine_density=2500.0,
+            phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=e, fine_density=2500.0,
             max_overlap_ratio=0.01, dt_bed=2e-5, dt_fine=2e-5 / R, dt_fraction=0.2, kappa=1.0, wall_seconds=30.0,
         )
         for k, x in values.items():
@@ -376,6 +376,80 @@ class StudyReportWithoutFits(unittest.TestCase):
             self.assertTrue(lines[0].startswith("figures.py: error: "), lines[0])
             self.assertIn(words, lines[0])
         self.assertFalse(os.path.exists(os.path.join(out, "report.md")))
+
+
+class StudyReportVariants(unittest.TestCase):
+    """The comparison rows that need several R below the threshold or variants of the default
+    runs: R = 2 (c2 = 1) and R = 4 (c2 = 0.5) follow Eq. 2 exactly up to their peaks and
+    vp* = A_R / gd*, vrms* = 1.2 gd*^1.5 above (so that vp* = B_R vrms*^-2/3); a run at
+    d = 10 mm at R = 2 and gd* = 0.03 (between the default's rates) lies on the default's
+    Eq. 2 curve; runs at bed-fine restitution 0.4 at R = 2 lie 30 % (10 sigma) below the
+    default's vp* = B_R vrms*^-b. Verdicts: c2 decreasing, the collapse, the d point: agree;
+    the restitution points: disagree."""
+
+    PASSING = {2: 0.17, 4: 0.6}
+    C2 = {2: 1.0, 4: 0.5}
+    A = {2: 0.01, 4: 0.05}  # below each R's low-shear peak (0.028 at gd* = 0.05 for R = 2)
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="percola_report_variants_")
+        cls.study = os.path.join(cls.tmp, "results", "variants")
+        cache = os.path.join(cls.study, "cache")
+        os.makedirs(cache)
+        shear = []
+
+        def run(name, R, gd, vp, vrms, **kw):
+            path = os.path.join(cache, name + ".h5")
+            write_shear(path, R, gd, vp, 0.03 * vp, vrms, **kw)
+            shear.append(path)
+
+        for R in (2, 4):
+            for gd in (0.005, 0.01, 0.02, 0.05, 0.5, 1.0, 1.5):
+                vp = low_shear_v_p_star(gd, R, cls.PASSING, cls.C2[R]) if gd < 0.4 else cls.A[R] / gd
+                run(f"R{R}_gd{gd}", R, gd, vp, 0.2 if gd < 0.4 else 1.2 * gd ** 1.5)
+        run("R2_gd0.03_d10", 2, 0.03, low_shear_v_p_star(0.03, 2, cls.PASSING, 1.0), 0.2, d=0.01)
+        for gd in (0.5, 1.5):
+            run(f"R2_gd{gd}_e0.4", 2, gd, 0.7 * cls.A[2] / gd, 1.2 * gd ** 1.5, e=0.4)
+        throats = os.path.join(cache, "throats.h5")
+        with h5py.File(throats, "w") as f:
+            provenance(f, "throats", 'R="[2,4,6.5]"\n')
+            f["P_p/R"] = np.array([2, 4, 6.5])
+            f["P_p/value"] = np.array([cls.PASSING[2], cls.PASSING[4], 1.0])
+            s = f.create_group("summary")
+            s.attrs["d"] = np.float64(D)
+            s.attrs["R_t"] = np.float64(6.5)
+            s.attrs["n_facets"] = np.int64(1000)
+            s.attrs["triangulation"] = np.bytes_("delaunay")
+        fit = os.path.join(cache, "fit.h5")
+        run_fit(shear + [throats], fit)
+        cls.result = run_script("--study-dir", cls.study, "--fit", fit, "--shear", *shear, "--throats", throats)
+        path = os.path.join(cls.study, "report.md")
+        cls.rows = comparison_rows(read_text(path)) if os.path.exists(path) else []
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def test_script_succeeds(self):
+        self.assertEqual(self.result.returncode, 0, self.result.stderr)
+
+    def test_c2_falling_with_R_agrees(self):
+        self.assertEqual(verdict_of(self.rows, "c2 decreases with R"), "agrees")
+
+    def test_points_on_eq2_collapse_onto_eq3(self):
+        self.assertEqual(verdict_of(self.rows, "collapse of the low-shear points"), "agrees")
+
+    def test_d_point_on_the_default_curve_agrees(self):
+        self.assertEqual(verdict_of(self.rows, "vp* unchanged by d"), "agrees")
+        row = next(r for r in self.rows if r[0].startswith("vp* unchanged by d"))
+        self.assertIn("1 of 1 within 2 sigma", row[2])
+        self.assertIn("1 against the default's low-shear fit", row[4])
+
+    def test_restitution_points_off_the_law_disagree(self):
+        self.assertEqual(verdict_of(self.rows, "restitution points"), "disagrees")
+        row = next(r for r in self.rows if r[0].startswith("restitution points"))
+        self.assertIn("0 of 2 within 2 sigma", row[2])
 
 
 if __name__ == "__main__":
