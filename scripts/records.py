@@ -294,6 +294,56 @@ def input_of(name):
     return None
 
 
+BED_RE = re.compile(r"^bed-(?P<bed>.+)\.h5$")
+
+
+def own_stamps(name):
+    """The option stamps a target's own rule names (its inputs' stamps are its inputs')."""
+    m = BED_RE.match(name)
+    if m:
+        return [f"prepare-{m['bed']}"]
+    m = EQ_RE.match(name)
+    if m:
+        return [f"equilibrate-{m['bed']}"]
+    m = SHEAR_RE.match(name)
+    if m:
+        return [f"shear-{m['v']}-R{m['R']}", f"shear-R{m['R']}-gd{'static' if m['static'] else m['g']}"]
+    m = THROATS_RE.match(name)
+    return ["throats"] if m else None
+
+
+def parent_of(name):
+    m = EQ_RE.match(name)
+    if m:
+        return f"bed-{m['bed']}.h5"
+    return input_of(name)
+
+
+def adoptable(cache):
+    """The finished bed, equilibrate, shear and throats outputs that no option stamp is newer
+    than, and whose input is itself adoptable: what `make adopt` takes as up to date."""
+    names = [n for n in finished_outputs(cache) if own_stamps(n) is not None]
+    ok = {}
+
+    def good(name):
+        if name in ok:
+            return ok[name]
+        ok[name] = False
+        path = os.path.join(cache, name)
+        if not os.path.isfile(path) or not os.path.isfile(path + ".json"):
+            return False
+        t = os.path.getmtime(path)
+        for s in own_stamps(name):
+            stamp = os.path.join(cache, "options", s)
+            if not os.path.isfile(stamp) or os.path.getmtime(stamp) > t:
+                return False
+        parent = parent_of(name)
+        ok[name] = parent is None or good(parent)
+        return ok[name]
+
+    return [n for n in names if good(n)]
+
+
 def restorable(records, cache):
     """(finished targets, checkpoint targets, [(target, reason left out)])."""
     manifest_path = os.path.join(records, "MANIFEST.json")
@@ -377,10 +427,15 @@ def main(argv=None):
     b.add_argument("--records", required=True)
     b.add_argument("--cache", required=True)
     b.add_argument("--inputs", action="store_true", help="only print the bed files the restored runs start from")
+    c = sub.add_parser("adoptable", help="print the finished outputs that `make adopt` may take as up to date")
+    c.add_argument("--cache", required=True)
     args = p.parse_args(argv)
     try:
         if args.command == "pack":
             pack(args.cache, args.records, args.max_mb)
+        elif args.command == "adoptable":
+            for name in adoptable(args.cache):
+                print(os.path.join(args.cache, name))
         else:
             restore(args.records, args.cache, args.inputs)
     except (RecordsError, OSError) as e:

@@ -8,7 +8,9 @@
 # 3. `restore` into an empty study folder remakes the beds, after which make has exactly the
 #    killed run, the fit and the report to do; the run resumes from the restored checkpoint
 #    and ends identical to the uninterrupted run (every summary value, the final state);
-# 4. a record whose options differ from the study's now is not restored.
+# 4. a record whose options differ from the study's now is not restored;
+# 5. after a rebuild, `adopt` takes the finished outputs as done, but for those whose options
+#    changed.
 #
 #   bash tests/scripts/test_records.sh [BUILD]
 set -u
@@ -90,5 +92,25 @@ n3=$(ls "$TMP/e/ci/cache" | grep -c '^shear-base-R3-.*\.h5$')
 [ "$n8" = 0 ] && [ "$n3" -gt 0 ] || fail "with SHEAR_OPTS_R8 edited, restore put back $n8 R = 8 runs and $n3 R = 3 runs"
 grep -q "differ from the study's now" "$TMP/restore-edit.log" || fail "restore did not say why it left the R = 8 runs out"
 
+# 5. `adopt`: executables rebuilt (newer than every output, on a copy of them) make the
+#    finished study stale; adopt takes its outputs as done again, so that make has only the
+#    fit and the report to do; an output whose options changed since is not adopted.
+B=$TMP/build-copy
+mkdir -p "$B" && cp -a "$BUILD/bin" "$B/bin" && cp -a "$BUILD"/plan-calibration.json "$B/" 2>/dev/null
+touch "$B/.setup-done" "$B/.built"
+mkdir -p "$TMP/f/ci" && cp -a $SRC/. "$TMP/f/ci/"
+adopt_make() { make --no-print-directory -f Makefile.study STUDY=ci RESULTS="$TMP/f" BUILD="$B" "$@"; }
+sleep 0.01; touch "$B/.built" "$B"/bin/percola-*
+n_stale=$(adopt_make -n all 2>/dev/null | grep -c '^echo "percola: [a-z]* -> ')
+[ "$n_stale" -gt 10 ] || fail "rebuilt executables left only $n_stale stage runs to do (expected every one)"
+touch "$TMP/f/ci/cache/options/shear-base-R8"
+adopt_make adopt > "$TMP/adopt.log" 2>&1 || fail "adopt failed: $(tail -n 3 "$TMP/adopt.log")"
+got=$(adopt_make -n all 2>/dev/null | sed -n 's/^echo "percola: [a-z ]* -> \(.*\)" >&2$/\1/p' | sed "s|^$TMP/f/ci/||" | sort)
+want=$( (ls "$TMP/f/ci/cache" | grep '^shear-base-R8-.*\.h5$' | sed 's|^|cache/|'; echo cache/fit.h5; echo) | sort)
+[ "$got" = "$want" ] || fail "after adopt make would run
+$got
+instead of
+$want"
+
 if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
-echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored"
+echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed"
