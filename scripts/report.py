@@ -323,6 +323,15 @@ def comparisons(study, law_vrms):
 DEFAULT_RESTITUTION, DEFAULT_FINE_DENSITY = 0.8, 2500.0
 
 
+def same_or_both_unknown(a, b):
+    return (not is_finite(a) and not is_finite(b)) or (is_finite(a) and is_finite(b) and same_value(a, b))
+
+
+def default_density(x):
+    """The default fine density, or none recorded (older files)."""
+    return not is_finite(x) or same_value(x, DEFAULT_FINE_DENSITY)
+
+
 def base_runs(study):
     """The runs of the study's default d, g, bed-fine restitution and fine density (those of
     its largest group of equal d and g), sheared and with a drift."""
@@ -333,7 +342,7 @@ def base_runs(study):
              key=lambda k: sum(1 for r in runs if (number(r.d), number(r.g)) == k))
     return [r for r in runs if (number(r.d), number(r.g)) == dg
             and same_value(r.restitution_bed_fine, DEFAULT_RESTITUTION)
-            and (not is_finite(r.fine_density) or same_value(r.fine_density, DEFAULT_FINE_DENSITY))]
+            and default_density(r.fine_density)]
 
 
 def joint_power_law(points):
@@ -472,9 +481,12 @@ def restitution_on_fluctuation_law(study):
         return Comparison(q, "on the law", "—", not_measured("vp* = B_R vrms*^-b not fitted"))
     checked, bad, worst = 0, [], 0.0
     for r in runs:
-        ref = next((g for g in study.groups if same_value(g.R, r.R) and same_value(g.key[1], r.d) and same_value(g.key[2], r.g)
-                    and same_value(g.key[3], DEFAULT_RESTITUTION) and g.fit is not None), None)
-        B = ref.fit.node.sub("high_shear_fluctuation").param("B") if ref is not None else None
+        ref = next((g for g in study.groups if same_value(g.R, r.R) and same_value(g.key[1], r.d)
+                    and same_value(g.key[2], r.g) and same_value(g.key[3], DEFAULT_RESTITUTION)
+                    and same_or_both_unknown(g.key[4], r.fine_density)), None)
+        if ref is None or ref.fit is None:
+            continue
+        B = ref.fit.node.sub("high_shear_fluctuation").param("B")
         if B is None or not is_finite(B[0]):
             continue
         model = B[0] * r.v_rms_star ** -b[0]
@@ -591,7 +603,8 @@ def scaling_with_d_and_g(study):
             ref, sigma = same[0].v_p_star, math.hypot(r.v_p_star_stderr, same[0].v_p_star_stderr)
         else:
             grp = next((g for g in study.groups if same_value(g.R, r.R) and same_value(g.key[1], d0)
-                        and same_value(g.key[2], g0) and same_value(g.key[3], DEFAULT_RESTITUTION)), None)
+                        and same_value(g.key[2], g0) and same_value(g.key[3], DEFAULT_RESTITUTION)
+                        and default_density(g.key[4])), None)
             low = grp.fit.node.sub("low_shear") if grp is not None and grp.fit is not None else None
             if low is None:
                 continue
@@ -622,7 +635,7 @@ def fine_density_effect(study):
     keyed = {}
     for r in study.runs:
         if is_finite(r.v_rms) and r.v_rms > 0:
-            keyed.setdefault(tuple(number(x) for x in r.key), []).append(r)
+            keyed.setdefault(tuple(number(x) for x in r.key[:4]), []).append(r)  # all but the density
     for runs in keyed.values():
         for gd, rs in levels(runs):
             dens = sorted({r.fine_density for r in rs if is_finite(r.fine_density)})

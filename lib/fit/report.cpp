@@ -70,6 +70,7 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
   f.set_attr(root, "d", g.key.d);
   f.set_attr(root, "g", g.key.g);
   f.set_attr(root, "restitution_bed_fine", g.key.restitution_bed_fine);
+  f.set_attr(root, "fine_density", g.key.fine_density);
   f.set_attr(root, "c1", g.c1);
   f.set_attr(root, "c1_stderr", g.c1_standard_error);
   f.set_attr(root, "c1_source", g.c1_source);

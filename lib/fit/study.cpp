@@ -18,7 +18,7 @@ bool same_value(double a, double b) {
 
 bool same_group(const GroupKey& a, const GroupKey& b) {
   return same_value(a.size_ratio, b.size_ratio) && same_value(a.d, b.d) && same_value(a.g, b.g) &&
-         same_value(a.restitution_bed_fine, b.restitution_bed_fine);
+         same_value(a.restitution_bed_fine, b.restitution_bed_fine) && same_value(a.fine_density, b.fine_density);
 }
 
 bool key_less(const GroupKey& a, const GroupKey& b) {
@@ -27,11 +27,12 @@ bool key_less(const GroupKey& a, const GroupKey& b) {
   if (!same_value(a.g, b.g)) return a.g < b.g;
   if (!same_value(a.restitution_bed_fine, b.restitution_bed_fine))
     return a.restitution_bed_fine < b.restitution_bed_fine;
+  if (!same_value(a.fine_density, b.fine_density)) return a.fine_density < b.fine_density;
   return false;
 }
 
 GroupKey key_of(const ShearPoint& p) {
-  return GroupKey{p.size_ratio, p.d, p.g, p.restitution_bed_fine};
+  return GroupKey{p.size_ratio, p.d, p.g, p.restitution_bed_fine, p.fine_density};
 }
 
 std::string number(double v) {
@@ -60,19 +61,20 @@ std::vector<GroupFit> group_points(const std::vector<ShearPoint>& points) {
                        return a.gamma_dot_star < b.gamma_dot_star;
                      });
 
-  // Labels name d, g, e only where the study varies them.
+  // Labels name d, g, e and the fine density only where the study varies them.
   auto varies = [&](auto member) {
     for (const auto& g : groups)
       if (!same_value(g.key.*member, groups.front().key.*member)) return true;
     return false;
   };
   const bool d_varies = varies(&GroupKey::d), g_varies = varies(&GroupKey::g),
-             e_varies = varies(&GroupKey::restitution_bed_fine);
+             e_varies = varies(&GroupKey::restitution_bed_fine), rho_varies = varies(&GroupKey::fine_density);
   for (auto& g : groups) {
     g.label = number(g.key.size_ratio);
     if (d_varies) g.label += ",d=" + number(g.key.d);
     if (g_varies) g.label += ",g=" + number(g.key.g);
     if (e_varies) g.label += ",e=" + number(g.key.restitution_bed_fine);
+    if (rho_varies) g.label += ",rho=" + number(g.key.fine_density);
   }
   return groups;
 }

@@ -23,17 +23,19 @@ struct FitSettings {
   double high_shear_min_v_rms_star = 0.4;
 };
 
-// What makes points comparable: the same R, d, g and bed-fine restitution.
+// What makes points comparable: the same R, d, g, bed-fine restitution and fine density.
 struct GroupKey {
   double size_ratio = 0;
   double d = 0;
   double g = 0;
   double restitution_bed_fine = 0;
+  double fine_density = 0;
 };
 
 struct GroupFit {
   GroupKey key;
-  // "2", or "2,d=0.0025,g=9.81,e=0.8" when d, g or e differ between the groups of a study;
+  // "2", or "2,d=0.0025,g=9.81,e=0.8,rho=250" when d, g, e or the fine density differ between
+  // the groups of a study;
   // the key of this group in the JSON summary and (as "R=<label>") in the HDF5 output.
   std::string label;
   std::vector<ShearPoint> points;  // ascending gd*
@@ -57,7 +59,7 @@ struct GroupFit {
 
 struct StudyFit {
   FitSettings settings;
-  std::vector<GroupFit> groups;  // ascending R, then d, g, e
+  std::vector<GroupFit> groups;  // ascending R, then d, g, e, fine density
   JointPowerLawFit high_shear_rate;
   JointPowerLawFit high_shear_fluctuation;
   // vrms* = D_R gd*^s on the points of high_shear_rate; `exponent` holds s (the fitted

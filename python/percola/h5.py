@@ -232,7 +232,7 @@ class ShearRun:
 
     @property
     def key(self):
-        return (self.R, self.d, self.g, self.restitution_bed_fine)
+        return (self.R, self.d, self.g, self.restitution_bed_fine, self.fine_density)
 
 
 def read_shear(path):
@@ -286,7 +286,7 @@ def group_runs(runs):
     groups = []
     for run in runs:
         for g in groups:
-            if all(same_value(a, b) for a, b in zip(g.key, run.key)):
+            if all(same_value(a, b) or (a != a and b != b) for a, b in zip(g.key, run.key)):  # NaN: not recorded
                 g.runs.append(run)
                 break
         else:
@@ -298,7 +298,7 @@ def group_runs(runs):
     def varies(i):
         return any(not same_value(g.key[i], groups[0].key[i]) for g in groups)
 
-    d_var, g_var, e_var = varies(1), varies(2), varies(3)
+    d_var, g_var, e_var, rho_var = varies(1), varies(2), varies(3), varies(4)
     for g in groups:
         label = number(g.key[0])
         if d_var:
@@ -307,6 +307,8 @@ def group_runs(runs):
             label += ",g=" + number(g.key[2])
         if e_var:
             label += ",e=" + number(g.key[3])
+        if rho_var:
+            label += ",rho=" + number(g.key[4])
         g.label = label
     return groups
 
@@ -470,8 +472,9 @@ class Fit:
         return self.file.path
 
     def group_for(self, key):
+        # A fit file from before the fine density was part of the key has NaN there: any.
         for g in self.groups:
-            if all(same_value(a, b) for a, b in zip(g.key, key)):
+            if all(same_value(a, b) or (i == 4 and not is_finite(a)) for i, (a, b) in enumerate(zip(g.key, key))):
                 return g
         return None
 
@@ -483,7 +486,7 @@ def read_fit(path):
     groups = []
     for name, node in root.sub("groups").groups.items():
         a = node.attrs
-        key = tuple(as_float(a.get(k)) for k in ("R", "d", "g", "restitution_bed_fine"))
+        key = tuple(as_float(a.get(k)) for k in ("R", "d", "g", "restitution_bed_fine", "fine_density"))
         groups.append(FitGroup(key=key, label=str(a.get("label", name[2:])), node=node))
     groups.sort(key=lambda g: g.key)
     return Fit(sf, root, groups)

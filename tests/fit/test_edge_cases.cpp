@@ -360,5 +360,32 @@ TEST(Study, DifferentDAndGAreSeparateGroupsWithLabels) {
   EXPECT_FALSE(study.warnings.empty());
 }
 
+// Runs at another fine density (a variant of the default runs) are a group of their own, so
+// that they do not enter the default runs' fits as extra points.
+TEST(Study, DifferentFineDensitiesAreSeparateGroupsWithLabels) {
+  auto in = small_study(false, true);
+  for (auto& p : in.shear_points) p.fine_density = 2500;
+  std::size_t n3 = 0;
+  for (const auto& p : in.shear_points) n3 += p.size_ratio == 3;
+  const auto originals = in.shear_points;
+  for (auto p : originals)
+    if (p.size_ratio == 3) {
+      p.fine_density = 250;
+      in.shear_points.push_back(p);
+    }
+  const auto before = fit_study(small_study(false, true), FitSettings{});
+  const auto study = fit_study(in, FitSettings{});
+  ASSERT_EQ(study.groups.size(), before.groups.size() + 1);
+  std::size_t n_light = 0, n_default = 0;
+  for (const auto& g : study.groups) {
+    if (g.key.size_ratio != 3) continue;
+    const bool light = g.label == "3,rho=250";
+    EXPECT_TRUE(light || g.label == "3,rho=2500") << g.label;
+    (light ? n_light : n_default) = g.points.size();
+  }
+  EXPECT_EQ(n_light, n3);
+  EXPECT_EQ(n_default, n3);
+}
+
 }  // namespace
 }  // namespace percola::fit

@@ -77,7 +77,8 @@ def write_state_groups(f):
     par.attrs["integrator"] = np.bytes_("improved")
 
 
-def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, durations=False, d=D, e=0.8):
+def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, durations=False, d=D, e=0.8,
+                rho=2500.0):
     v = math.sqrt(G * d)
     gamma_dot = gd * math.sqrt(G / d)
     with h5py.File(path, "w") as f:
@@ -88,7 +89,7 @@ def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, dur
             R=R, d=d, g=G, gamma_dot=gamma_dot, gamma_dot_star=gamma_dot * math.sqrt(d / G), v_p=-vp * v,
             v_p_star=vp, v_p_stderr=vp_err * v, v_p_star_stderr=vp_err, v_d_star=vp, v_d_star_stderr=vp_err, v_rms=vrms * v, v_rms_star=vrms,
             v_rms_star_stderr=0.03 * vrms, v_rms_bed=0.5 * gd * v, v_rms_bed_star=0.5 * gd, mean_trap_time=trap,
-            phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=e, fine_density=2500.0,
+            phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=e, fine_density=rho,
             max_overlap_ratio=0.01, dt_bed=2e-5, dt_fine=2e-5 / R, dt_fraction=0.2, kappa=1.0, wall_seconds=30.0,
         )
         for k, x in values.items():
@@ -384,8 +385,9 @@ class StudyReportVariants(unittest.TestCase):
     vp* = A_R / gd*, vrms* = 1.2 gd*^1.5 above (so that vp* = B_R vrms*^-2/3); a run at
     d = 10 mm at R = 2 and gd* = 0.03 (between the default's rates) lies on the default's
     Eq. 2 curve; runs at bed-fine restitution 0.4 at R = 2 lie 30 % (10 sigma) below the
-    default's vp* = B_R vrms*^-b. Verdicts: c2 decreasing, the collapse, the d point: agree;
-    the restitution points: disagree."""
+    default's vp* = B_R vrms*^-b; runs at fine density 250 at R = 4 have a 3 % higher vrms*.
+    Verdicts: c2 decreasing, the collapse, the d point, the density: agree; the restitution
+    points: disagree."""
 
     PASSING = {2: 0.17, 4: 0.6}
     C2 = {2: 1.0, 4: 0.5}
@@ -411,6 +413,7 @@ class StudyReportVariants(unittest.TestCase):
         run("R2_gd0.03_d10", 2, 0.03, low_shear_v_p_star(0.03, 2, cls.PASSING, 1.0), 0.2, d=0.01)
         for gd in (0.5, 1.5):
             run(f"R2_gd{gd}_e0.4", 2, gd, 0.7 * cls.A[2] / gd, 1.2 * gd ** 1.5, e=0.4)
+            run(f"R4_gd{gd}_rho250", 4, gd, cls.A[4] / gd, 1.03 * 1.2 * gd ** 1.5, rho=250.0)
         throats = os.path.join(cache, "throats.h5")
         with h5py.File(throats, "w") as f:
             provenance(f, "throats", 'R="[2,4,6.5]"\n')
@@ -425,7 +428,8 @@ class StudyReportVariants(unittest.TestCase):
         run_fit(shear + [throats], fit)
         cls.result = run_script("--study-dir", cls.study, "--fit", fit, "--shear", *shear, "--throats", throats)
         path = os.path.join(cls.study, "report.md")
-        cls.rows = comparison_rows(read_text(path)) if os.path.exists(path) else []
+        cls.report = read_text(path) if os.path.exists(path) else ""
+        cls.rows = comparison_rows(cls.report) if cls.report else []
 
     @classmethod
     def tearDownClass(cls):
@@ -445,6 +449,19 @@ class StudyReportVariants(unittest.TestCase):
         row = next(r for r in self.rows if r[0].startswith("vp* unchanged by d"))
         self.assertIn("1 of 1 within 2 sigma", row[2])
         self.assertIn("1 against the default's low-shear fit", row[4])
+
+    def test_fine_density_changing_vrms_by_3_percent_agrees(self):
+        self.assertEqual(verdict_of(self.rows, "fine density over two decades"), "agrees")
+        row = next(r for r in self.rows if r[0].startswith("fine density over two decades"))
+        self.assertIn("largest change 3.0", row[2])
+
+    def test_density_variant_is_a_group_of_its_own(self):
+        # percola-fit and the report group by the fine density too (the R = 4 default fits
+        # hold only the default runs).
+        fitted = tables(section(self.report, "Fitted parameters"))[0]
+        labels = [row[0] for row in fitted[1:]]
+        self.assertIn("4,d=0.005,e=0.8,rho=250", labels)
+        self.assertIn("4,d=0.005,e=0.8,rho=2500", labels)
 
     def test_restitution_points_off_the_law_disagree(self):
         self.assertEqual(verdict_of(self.rows, "restitution points"), "disagrees")
