@@ -321,7 +321,8 @@ def parent_of(name):
 
 def adoptable(cache):
     """The finished bed, equilibrate, shear and throats outputs that no option stamp is newer
-    than, and whose input is itself adoptable: what `make adopt` takes as up to date."""
+    than, and whose input is itself adoptable: what `make adopt` takes as up to date; then the
+    checkpoints of unfinished runs on those inputs (OUT.ckpt.h5), to be touched after them."""
     names = [n for n in finished_outputs(cache) if own_stamps(n) is not None]
     ok = {}
 
@@ -341,7 +342,19 @@ def adoptable(cache):
         ok[name] = parent is None or good(parent)
         return ok[name]
 
-    return [n for n in names if good(n)]
+    out = [n for n in names if good(n)]
+    # Checkpoints of unfinished runs that were current (no stamp newer) and start from an
+    # adopted input: touched after it, so that make does not take them as stale.
+    for target in in_flight(cache):
+        ckpt = os.path.join(cache, target + ".ckpt.h5")
+        stamps = own_stamps(target)
+        if stamps is None:
+            continue
+        t = os.path.getmtime(ckpt)
+        if all(os.path.isfile(os.path.join(cache, "options", s)) and os.path.getmtime(os.path.join(cache, "options", s)) <= t
+               for s in stamps) and (parent_of(target) is None or good(parent_of(target))):
+            out.append(target + ".ckpt.h5")
+    return out
 
 
 def restorable(records, cache):

@@ -94,23 +94,29 @@ grep -q "differ from the study's now" "$TMP/restore-edit.log" || fail "restore d
 
 # 5. `adopt`: executables rebuilt (newer than every output, on a copy of them) make the
 #    finished study stale; adopt takes its outputs as done again, so that make has only the
-#    fit and the report to do; an output whose options changed since is not adopted.
+#    fit, the report and the killed run to do, and that run resumes from its checkpoint; an
+#    output whose options changed since is not adopted.
 B=$TMP/build-copy
 mkdir -p "$B" && cp -a "$BUILD/bin" "$B/bin" && cp -a "$BUILD"/plan-calibration.json "$B/" 2>/dev/null
 touch "$B/.setup-done" "$B/.built"
 mkdir -p "$TMP/f/ci" && cp -a $SRC/. "$TMP/f/ci/"
 adopt_make() { make --no-print-directory -f Makefile.study STUDY=ci RESULTS="$TMP/f" BUILD="$B" "$@"; }
+F=$TMP/f/ci/cache/$NAME
+rm -f "$F" "$F.json"
+PERCOLA_FAULT=renamed:3 adopt_make "$F" > /dev/null 2>&1 && fail "the run with PERCOLA_FAULT=renamed:3 was not killed (adopt)"
 sleep 0.01; touch "$B/.built" "$B"/bin/percola-*
 n_stale=$(adopt_make -n all 2>/dev/null | grep -c '^echo "percola: [a-z]* -> ')
 [ "$n_stale" -gt 10 ] || fail "rebuilt executables left only $n_stale stage runs to do (expected every one)"
 touch "$TMP/f/ci/cache/options/shear-base-R8"
 adopt_make adopt > "$TMP/adopt.log" 2>&1 || fail "adopt failed: $(tail -n 3 "$TMP/adopt.log")"
 got=$(adopt_make -n all 2>/dev/null | sed -n 's/^echo "percola: [a-z ]* -> \(.*\)" >&2$/\1/p' | sed "s|^$TMP/f/ci/||" | sort)
-want=$( (ls "$TMP/f/ci/cache" | grep '^shear-base-R8-.*\.h5$' | sed 's|^|cache/|'; echo cache/fit.h5; echo) | sort)
+want=$( (ls "$TMP/f/ci/cache" | grep '^shear-base-R8-.*\.h5$' | sed 's|^|cache/|'; echo "cache/$NAME"; echo cache/fit.h5; echo) | sort)
 [ "$got" = "$want" ] || fail "after adopt make would run
 $got
 instead of
 $want"
+adopt_make "$F" > "$TMP/adopt-resume.log" 2>&1 || fail "the killed run failed after adopt: $(tail -n 3 "$TMP/adopt-resume.log")"
+grep -q "changed since its checkpoint" "$TMP/adopt-resume.log" && fail "adopt left the killed run's checkpoint stale (dropped)"
 
 if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
 echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed"
