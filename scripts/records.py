@@ -189,11 +189,23 @@ def stage_of(path):
 
 
 def finished_outputs(cache):
-    """The stage outputs make has finished: OUT.h5 beside its JSON line OUT.h5.json."""
+    """The stage outputs make has finished: OUT.h5 beside its JSON line OUT.h5.json. A make
+    stopped between a stage's end and that line leaves it in OUT.h5.json.tmp: it is moved
+    into place here."""
     out = []
     for name in sorted(os.listdir(cache)):
         path = os.path.join(cache, name)
-        if name.endswith(".h5") and not name.endswith(".ckpt.h5") and os.path.isfile(path + ".json"):
+        if not name.endswith(".h5") or name.endswith(".ckpt.h5"):
+            continue
+        if not os.path.isfile(path + ".json") and os.path.isfile(path + ".json.tmp") and stage_of(path):
+            with open(path + ".json.tmp") as f:
+                lines = [line for line in f.read().splitlines() if line.strip()]
+            if lines:
+                with open(path + ".json.new", "w") as f:
+                    f.write(lines[-1] + "\n")
+                os.replace(path + ".json.new", path + ".json")
+                os.remove(path + ".json.tmp")
+        if os.path.isfile(path + ".json"):
             out.append(name)
     return out
 

@@ -10,7 +10,8 @@
 #    and ends identical to the uninterrupted run (every summary value, the final state);
 # 4. a record whose options differ from the study's now is not restored;
 # 5. after a rebuild, `adopt` takes the finished outputs as done, but for those whose options
-#    changed.
+#    changed;
+# 6. `chunk` stops a study after its hours and packs the records; the next chunk finishes it.
 #
 #   bash tests/scripts/test_records.sh [BUILD]
 set -u
@@ -118,5 +119,28 @@ $want"
 adopt_make "$F" > "$TMP/adopt-resume.log" 2>&1 || fail "the killed run failed after adopt: $(tail -n 3 "$TMP/adopt-resume.log")"
 grep -q "changed since its checkpoint" "$TMP/adopt-resume.log" && fail "adopt left the killed run's checkpoint stale (dropped)"
 
+# 6. `chunk`: the R = 3 runs removed, a chunk of 3.6 s of wall time stops the study in mid-run
+#    and packs the records; the next chunk finishes it, every run identical to the uninterrupted one.
+mkdir -p "$TMP/g/ci" && cp -a $SRC/. "$TMP/g/ci/" && rm -f "$TMP"/g/ci/cache/shear-base-R3-*
+study "$TMP/g" chunk HOURS=0.001 > "$TMP/chunk1.log" 2>&1
+grep -q "chunk of ci stopped after 0.001 h" "$TMP/chunk1.log" || fail "the first chunk did not stop: $(tail -n 3 "$TMP/chunk1.log")"
+[ -s "$TMP/g/ci/records/MANIFEST.json" ] || fail "the first chunk packed no records"
+study "$TMP/g" chunk HOURS=1 > "$TMP/chunk2.log" 2>&1 || fail "the second chunk failed: $(tail -n 3 "$TMP/chunk2.log")"
+grep -q "stopped after" "$TMP/chunk2.log" && fail "the second chunk stopped before the study was done"
+grep -q "changed since its checkpoint" "$TMP/chunk2.log" && fail "the second chunk dropped a checkpoint"
+/usr/bin/python3 - "$SRC/cache" "$TMP/g/ci/cache" <<'EOF2' || fail "a chunked run differs from the uninterrupted one"
+import glob, os, sys, h5py
+bad = []
+for p in sorted(glob.glob(os.path.join(sys.argv[1], "shear-base-R3-*-base.h5"))):
+    q = os.path.join(sys.argv[2], os.path.basename(p))
+    a = dict(h5py.File(p, "r")["summary"].attrs)
+    b = dict(h5py.File(q, "r")["summary"].attrs) if os.path.exists(q) else {}
+    if any(k not in ("cpu_seconds", "wall_seconds") and str(a[k]) != str(b.get(k)) for k in a):
+        bad.append(os.path.basename(p))
+if bad:
+    print("differ:", bad, file=sys.stderr)
+    sys.exit(1)
+EOF2
+
 if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
-echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed"
+echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed; chunks stop and resume identical"
