@@ -1005,12 +1005,17 @@ def notes_section(study):
     for role, path in study.missing:
         m = SHEAR_NAME.match(os.path.basename(path)) if role == "shear" else None
         if m:
-            todo.setdefault((m["bed"], m["v"], float(m["R"])), []).append(m["g"] or "static")
+            # A checkpoint beside it (a cache) or under in-flight/ (records): under way.
+            going = os.path.exists(path + ".ckpt.h5") or os.path.exists(
+                os.path.join(os.path.dirname(path), "in-flight", os.path.basename(path) + ".ckpt.h5"))
+            todo.setdefault((m["bed"], m["v"], float(m["R"])), []).append((m["g"] or "static") + (" (under way)" if going else ""))
         else:
             other[role] = other.get(role, 0) + 1
     n_shear = sum(len(v) for v in todo.values())
-    lines = [f"{n_shear} of the {n_shear + len(study.runs)} planned shear runs are not done yet, and "
-             f"the tables and figures show only what is. Still to do, by bed, variant and R (gd*):\n"]
+    n_going = sum(1 for gs in todo.values() for g in gs if g.endswith("(under way)"))
+    lines = [f"{n_shear} of the {n_shear + len(study.runs)} planned shear runs are not done yet "
+             f"({n_going} under way: a checkpoint is kept), and the tables and figures show only what is. "
+             f"Still to do, by bed, variant and R (gd*):\n"]
     lines += [f"- bed `{bed}`, variant `{v}`, R = {fmt(R, 3)}: {', '.join(gs)}" for (bed, v, R), gs in sorted(todo.items())]
     if other:
         lines.append("\nOther inputs not found: " + ", ".join(f"{n} {role}" for role, n in sorted(other.items())) + ".")
