@@ -17,7 +17,9 @@ SHEAR_OPTS   := --passes 0 --max-time 120 --active-fines 64 --target-stderr 0.02
 BELOW_RT     := 2 3 4 5 6
 SLOW_GDSTARS := 0.003 0.005 0.01 0.02 0.03 0.05 0.1
 $(foreach R,$(BELOW_RT),$(foreach g,$(SLOW_GDSTARS),$(eval SHEAR_OPTS_R$(R)_GD$(g) := --target-stderr 0.05)))
-# A static bed below the threshold holds its fines: 20 s shows that they stay.
-$(foreach R,$(BELOW_RT),$(eval SHEAR_OPTS_R$(R)_GDstatic := --max-time 20))
+# A static bed below the threshold holds its fines: 20 s shows that they stay. R = 6.5 sits
+# at the threshold these beds have (R at P_p = 0.99: 6.54 +- 0.02): its static bed held 62 of
+# 64 fines after 38 s, so it gets the same 20 s.
+$(foreach R,$(BELOW_RT) 6.5,$(eval SHEAR_OPTS_R$(R)_GDstatic := --max-time 20))
 THROATS_GDSTARS := 0.003 0.03 0.1 0.4
 CHECKPOINT_EVERY := 1
