@@ -234,6 +234,7 @@ def pack(cache, records, max_mb):
     parent = os.path.dirname(os.path.abspath(records))
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=".records.", dir=parent)
+    os.chmod(tmp, 0o755)  # a folder like any other (mkdtemp makes it private)
     try:
         manifest = {"records": [], "in_flight": []}
         for name in finished_outputs(cache):
