@@ -284,16 +284,13 @@ def pack(cache, records, max_mb):
 
 
 def stamps_of(name):
-    """The option stamps (Makefile.study) a target depends on, through its inputs."""
-    m = SHEAR_RE.match(name)
-    if m:
-        rate = "static" if m["static"] else m["g"]
-        s = [f"shear-{m['v']}-R{m['R']}", f"shear-R{m['R']}-gd{rate}", f"prepare-{m['bed']}"]
-        return s if m["static"] else s + [f"equilibrate-{m['bed']}"]
-    m = THROATS_RE.match(name)
-    if m:
-        return ["throats", f"prepare-{m['bed']}", f"equilibrate-{m['bed']}"]
-    return None
+    """The option stamps (Makefile.study) a target depends on: its own and, through its
+    inputs, theirs."""
+    own = own_stamps(name)
+    if own is None:
+        return None
+    parent = parent_of(name)
+    return own + (stamps_of(parent) or [] if parent else [])
 
 
 def input_of(name):
