@@ -317,6 +317,11 @@ void Stage::check_resume(const h5::File& ckpt) const {
     const auto b = before_map.find(key), n = now_map.find(key);
     const std::string bv = b == before_map.end() ? "(not given)" : b->second;
     const std::string nv = n == now_map.end() ? "(not given)" : n->second;
+    // An option that a later percola added, at its default now, is what the older run did.
+    if (b == before_map.end() && n != now_map.end()) {
+      const CLI::Option* opt = app_.get_option_no_throw("--" + key);
+      if (opt && opt->get_default_str() == nv) return;
+    }
     if (bv != nv)
       throw Error(ckpt.path() + " was written by a run with --" + key + " " + bv + ", not --" + key + " " + nv + remove);
   };
@@ -333,7 +338,12 @@ void Stage::check_resume(const h5::File& ckpt) const {
 
 std::optional<h5::File> Stage::open_checkpoint(bool resume) const {
   const std::string ckpt = checkpoint_path();
-  if (!resume || !fs::exists(ckpt)) return std::nullopt;
+  if (!fs::exists(ckpt)) return std::nullopt;
+  if (!resume) {
+    std::fprintf(stderr, "percola-%s: %s is there, but without --resume this run starts afresh and will replace it\n",
+                 name_.c_str(), ckpt.c_str());
+    return std::nullopt;
+  }
   auto f = h5::File::open(ckpt);
   check_resume(f);
   return f;
