@@ -258,7 +258,7 @@ def pack(cache, records, max_mb):
         stamps = os.path.join(cache, "options")
         if os.path.isdir(stamps):
             shutil.copytree(stamps, os.path.join(tmp, "options"),
-                            ignore=lambda d, names: [n for n in names if n.endswith(".new")])
+                            ignore=lambda d, names: [n for n in names if re.search(r"\.new(\.[0-9]+)?$", n)])
         total = dir_size(tmp)
         manifest["total_bytes"] = total
         with open(os.path.join(tmp, "MANIFEST.json"), "w") as f:
