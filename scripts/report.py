@@ -571,8 +571,12 @@ def static_c1(study):
         v = sum(wi * r.v_p_star for wi, r in zip(w, pts)) / sum(w)
         e = 1 / math.sqrt(sum(w))
         c1 = 0.09 * math.sqrt(g.R)
+        note = f"{len(pts)} static run(s), P_p = 1"
+        held = [(int(r.n_held), int(r.n_held + r.n_passes)) for r in pts if is_finite(r.n_held) and r.n_held > 0]
+        if held:  # docs/model.md, "Held fines"
+            note += f"; {sum(h for h, _ in held)} of {sum(n for _, n in held)} fines held in closed pores, left out of vp*"
         rows.append(Comparison(f"{q}, {g.display()}", f"{c1:.4f}", fmt_pm(v, e),
-                               verdict(v, e, c1, 0.005 * math.sqrt(g.R)), f"{len(pts)} static run(s), P_p = 1"))
+                               verdict(v, e, c1, 0.005 * math.sqrt(g.R)), note))
     if not rows:
         rows.append(Comparison(q, "0.09 sqrt(R)", "—", not_measured("no static run (gd* = 0, with passes) at a free-sifting R")))
     return rows

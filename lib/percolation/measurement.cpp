@@ -85,7 +85,7 @@ std::vector<PassRecord> read_passes(const h5::File& f, const std::string& g) {
     passes[i].index = index[i];
     passes[i].slot = std::int32_t(slot[i]);
     passes[i].left_upward = std::int32_t(left[i]);
-    if (status[i] < 0 || status[i] > 4) throw Error(f.path() + ": invalid pass status");
+    if (status[i] < 0 || status[i] > 5) throw Error(f.path() + ": invalid pass status");
     passes[i].status = PassStatus(status[i]);
   }
   return passes;
@@ -287,10 +287,10 @@ Results PercolationMeasurement::results(double t_end) const {
   std::sort(r.passes.begin(), r.passes.end(),
             [](const PassRecord& a, const PassRecord& b) { return a.index < b.index; });
 
-  // v_p over passes with band time, in order of band entry.
+  // v_p over passes with band time, held ones left out, in order of band entry.
   std::vector<const PassRecord*> in_band;
   for (const auto& p : r.passes)
-    if (p.band_time > 0) in_band.push_back(&p);
+    if (p.band_time > 0 && p.status != PassStatus::Held) in_band.push_back(&p);
   std::stable_sort(in_band.begin(), in_band.end(),
                    [](const PassRecord* a, const PassRecord* b) { return a->entry_time < b->entry_time; });
   std::vector<double> disp, time;
@@ -303,6 +303,7 @@ Results PercolationMeasurement::results(double t_end) const {
     r.n_never_reached_band += p.status == PassStatus::NeverReachedBand;
     r.n_escaped += p.status == PassStatus::Escaped;
     r.n_inside_at_end += p.status == PassStatus::InsideAtEnd;
+    r.n_held += p.status == PassStatus::Held;
     r.n_left_upward += p.left_upward > 0;
   }
 
@@ -430,6 +431,7 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   f.set_attr(g, "trap_threshold", settings_.trap_threshold);
   f.set_attr(g, "trap_exit", settings_.trap_exit);
   f.set_attr(g, "trap_cutoff", settings_.trap_cutoff);
+  if (settings_.hold_after > 0) f.set_attr(g, "hold_after", settings_.hold_after);  // absent: never (older files)
   f.set_attr(g, "batches", std::int64_t(settings_.batches));
   f.set_attr(g, "start_time", start_time_);
   f.set_attr(g, "y_bottom", y_bottom_);
@@ -491,6 +493,7 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   settings_.trap_threshold = f.attr_double(g, "trap_threshold");
   settings_.trap_exit = f.attr_double(g, "trap_exit");
   settings_.trap_cutoff = f.attr_double(g, "trap_cutoff");
+  settings_.hold_after = f.has_attr(g, "hold_after") ? f.attr_double(g, "hold_after") : 0.0;
   settings_.batches = std::size_t(f.attr_int(g, "batches"));
   start_time_ = f.attr_double(g, "start_time");
   y_bottom_ = f.attr_double(g, "y_bottom");

@@ -8,8 +8,8 @@
 //   A pass ends when the fine reaches the bottom of the band (completed), when it leaves
 //   the gap (escaped), or at the end of the run (inside the band, above it after leaving
 //   it upward, or never having reached it).
-// - v_p = total band displacement / total band residence time over all passes, those
-//   still inside at the end included; standard error by batch jackknife over passes in
+// - v_p = total band displacement / total band residence time over all passes but the
+//   held ones, those still inside at the end included; standard error by batch jackknife over passes in
 //   order of band entry (statistics.hpp).
 // - v_rms of the fines' vertical velocity about its mean, from samples at a fixed interval
 //   over the fines inside the band (each fine once per sample); standard error by batch
@@ -57,9 +57,10 @@ enum class PassStatus : std::int32_t {
   NeverReachedBand = 2,  // above the band when the run ended, never having entered it
   AboveBandAtEnd = 3,    // had entered, left upward, and was above the band at the end
   Escaped = 4,           // left the gap between the two planes
+  Held = 5,              // trapped for the hold time without release, then taken out
 };
 inline constexpr const char* kPassStatusMapping =
-    "0=completed,1=inside_at_end,2=never_reached_band,3=above_band_at_end,4=escaped";
+    "0=completed,1=inside_at_end,2=never_reached_band,3=above_band_at_end,4=escaped,5=held";
 
 // Heights are measured above the bottom plane (m), times are the System's clock (s).
 struct PassRecord {
@@ -91,6 +92,7 @@ struct MeasurementSettings {
   double trap_threshold = 0;               // m: an event starts when the window's displacement is below it
   double trap_exit = 0;                    // m: and ends when the fine is this far from where it started
   double trap_cutoff = 0;                  // s, >= trap_window: where the survival tail starts
+  double hold_after = 0;                   // s: a fine trapped this long unreleased is held; 0: never
   std::size_t batches = 20;                // for the standard errors
   DriftSettings drift;
 };
@@ -109,7 +111,7 @@ struct Results {
   double trap_tail_cutoff = kNaN;   // s: the cutoff used (the requested one, or the tail time if longer)
   bool trap_beyond_window = false;  // at least kMinTailEvents released events beyond the cutoff asked for
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
-               n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0;
+               n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0, n_held = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
   DriftResults drift;
 };
@@ -188,6 +190,12 @@ class PercolationMeasurement {
   void trap_check(std::size_t k, double t, double y, double y_frame, double lo, double hi);
   void trap_check(std::size_t k, double t, double y, double lo, double hi) { trap_check(k, t, y, y, lo, hi); }
   void finish_trap_checks(double t);  // advances the trap-check schedule past t
+  // After slot k's trap check at time t: trapped since at least the hold time ago, with no
+  // release (the caller then closes the pass as Held and inserts a new fine).
+  bool hold_due(std::size_t k, double t) const {
+    const Slot& sl = slots_[k];
+    return settings_.hold_after > 0 && sl.trapped && !sl.extension && t - sl.trap_start >= settings_.hold_after;
+  }
   // One sample: the vertical velocity of each slot's fine that is inside the band, the
   // aggregates over the bed particles inside the band, and the band's volume fraction.
   void add_sample(double t, const std::vector<std::uint8_t>& fine_in_band,

@@ -52,6 +52,8 @@ void validate(const ShearOptions& o) {
     throw Error("--trap-exit must be at least --trap-fraction");
   if (!finite(o.trap_cutoff) || !(o.trap_cutoff >= 1) || o.trap_cutoff > 1e4)
     throw Error("--trap-cutoff must be from 1 to 1e4 trap windows");
+  if (!finite(o.hold_after) || o.hold_after < 0 || o.hold_after > 1e6)
+    throw Error("--hold-after must be from 0 (never) to 1e6 s");
   if (!finite(o.fine_skin) || !(o.fine_skin > 0)) throw Error("--fine-skin must be positive");
   if (!finite(o.drift_lag) || !(o.drift_lag > 0) || o.drift_lag > 1e4)
     throw Error("--drift-lag must be in (0, 1e4] fine collision times");
@@ -110,7 +112,8 @@ std::vector<std::pair<std::string, std::string>> defining_options(const ShearOpt
           {"--fine-skin", num(o.fine_skin)},
           {"--drift-lag", num(o.drift_lag)},
           {"--batches", std::to_string(o.batches)},
-          {"interpolation", interpolation_name(o.interpolation)}};
+          {"interpolation", interpolation_name(o.interpolation)},
+          {"--hold-after", num(o.hold_after)}};
 }
 
 
@@ -217,6 +220,7 @@ ShearRun::ShearRun(System bed, const ShearOptions& o) : s_(std::move(bed)), opti
   m.trap_threshold = o.trap_fraction * 2 * fine_radius_;
   m.trap_exit = o.trap_exit * 2 * fine_radius_;
   m.trap_cutoff = o.trap_cutoff * m.trap_window;
+  m.hold_after = o.hold_after;
   m.batches = o.batches;
   // The drift's lags: up to drift_lag fine collision times, in `lags` steps of whole
   // sample intervals.
@@ -354,8 +358,13 @@ void ShearRun::after_step(double t0) {
   }
   if (measurement_.trap_check_due(t1)) {
     if (options_.trap_frame == TrapFrame::Cage) update_cages();
-    for (std::size_t k = 0; k < fine_count(); ++k)
+    for (std::size_t k = 0; k < fine_count(); ++k) {
       measurement_.trap_check(k, t1, fine_y(k), fine_y(k) - cage_offset_[k], lo, hi);
+      if (measurement_.hold_due(k, t1)) {  // docs/model.md, "Held fines"
+        measurement_.close(k, PassStatus::Held, t1, fine_y(k));
+        insert(k);
+      }
+    }
     measurement_.finish_trap_checks(t1);
   }
   if (measurement_.sample_due(t1)) {
@@ -487,6 +496,8 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.n_left_upward = r.n_left_upward;
   m.n_escaped = r.n_escaped;
   m.n_inside_at_end = r.n_inside_at_end;
+  m.n_held = r.n_held;
+  m.hold_after = options_.hold_after;
   m.n_trap_events = r.n_trap_events;
   m.simulated_time = elapsed();
   m.target_stderr = options_.target_stderr;
@@ -526,6 +537,7 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("wall_seconds", m.wall_seconds, "s").add("cpu_seconds", m.cpu_seconds, "s").add("SLURM_JOB_ID", m.slurm_job_id)
       .add("n_inserted", m.n_inserted).add("n_never_reached_band", m.n_never_reached_band)
       .add("n_left_upward", m.n_left_upward).add("n_escaped", m.n_escaped).add("n_inside_at_end", m.n_inside_at_end)
+      .add("n_held", m.n_held).add("hold_after", m.hold_after, "s")
       .add("n_trap_events", m.n_trap_events).add("simulated_time", m.simulated_time, "s")
       .add("stopped_by", m.stopped_by).add("target_stderr", m.target_stderr)
       .add("worst_relative_stderr", m.worst_relative_stderr).add("n_bed_steps", m.n_bed_steps)
@@ -556,6 +568,7 @@ void option_fields(Options& o, V& v) {
   v.number("trap_fraction", o.trap_fraction);
   v.number("trap_exit_option", o.trap_exit);
   v.number("trap_cutoff_option", o.trap_cutoff);
+  if (v.has("hold_after")) v.number("hold_after", o.hold_after);  // absent in older checkpoints: 0
   v.named("trap_frame", o.trap_frame, kTrapFrameNames);
   v.number("fine_skin_option", o.fine_skin);
   v.number("drift_lag_option", o.drift_lag);

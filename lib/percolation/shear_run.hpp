@@ -67,6 +67,7 @@ struct ShearOptions {
   double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
   double trap_exit = 0.5;                // released this far from where it was trapped, in d_f
   double trap_cutoff = 2;                // start of the survival tail, in trap windows (>= 1)
+  double hold_after = 0;                 // s: a fine trapped this long unreleased is held (its pass ends); 0: never
   TrapFrame trap_frame = TrapFrame::Cage; // what the trap detector's displacement is relative to
   double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
   std::size_t batches = 20;              // batches of the jackknife standard errors
@@ -107,7 +108,8 @@ struct ShearSummary {
   std::string slurm_job_id;
   // Counts of docs/model.md, "Measurements" and the run's extent.
   std::int64_t n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0, n_escaped = 0,
-               n_inside_at_end = 0, n_trap_events = 0;
+               n_inside_at_end = 0, n_trap_events = 0, n_held = 0;
+  double hold_after = 0;  // s (0: no fine is held)
   double simulated_time = 0;
   // What ended the run ("passes", "max-time" or "target-stderr"), the precision asked for
   // (0: none) and the worst relative standard error of v_d, v_p and v_rms at the end.

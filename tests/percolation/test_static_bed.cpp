@@ -107,5 +107,39 @@ TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
   EXPECT_EQ(open_traps, o.active_fines);
 }
 
+TEST(StaticBed, HeldFinesAtR3AreReplaced) {
+  // The same bed with --hold-after 0.15 s (docs/model.md, "Held fines"): a fine trapped that
+  // long is held, its pass ended, and another inserted in its slot, so that the insertions
+  // are the slots plus the held passes plus any escaped, and none completes the band.
+  System bed = testing::prepared_bed(1, 16);
+  ShearOptions o;
+  o.size_ratio = 3;
+  o.coupling = Coupling::Tracer;
+  o.gamma_dot = 0.0;
+  o.passes = 0;
+  o.active_fines = 24;
+  o.max_time = 0.6;
+  o.seed = 5;
+  o.hold_after = 0.15;
+  ShearRun run(std::move(bed), o);
+  run.run();
+  const ShearSummary m = run.summary(0);
+  const Results r = run.results();
+  std::printf("static bed, R = 3, hold after 0.15 s: %lld held of %lld inserted in 0.6 s\n", (long long)m.n_held,
+              (long long)m.n_inserted);
+  EXPECT_EQ(m.n_passes, 0);
+  EXPECT_EQ(m.hold_after, 0.15);
+  // Every fine rests within about 0.3 s (the test above), so most slots hold at least once.
+  EXPECT_GE(m.n_held, o.active_fines / 2);
+  EXPECT_EQ(m.n_inserted, o.active_fines + m.n_held + m.n_escaped);
+  int held_records = 0;
+  for (const auto& p : r.passes)
+    if (p.status == PassStatus::Held) {
+      ++held_records;
+      EXPECT_GE(p.end_time - p.insert_time, o.hold_after);
+    }
+  EXPECT_EQ(held_records, m.n_held);
+}
+
 }  // namespace
 }  // namespace percola::percolation

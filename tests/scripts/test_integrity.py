@@ -350,6 +350,48 @@ def accepted_resume(tally, stage, name, replace=(), extra=(), quiet=True, ref=No
     tally.guard(name, test)
 
 
+def as_older_checkpoint(path, option, attribute):
+    """Makes the checkpoint look written by a percola from before `option`: its line goes from
+    the record of the physics options and `attribute` from /shear_state."""
+    with h5py.File(path, "r+") as f:
+        text = f.attrs["physics_options"]
+        text = text.decode() if isinstance(text, bytes) else str(text)
+        lines = text.splitlines(keepends=True)
+        kept = [l for l in lines if not l.startswith(option + "=")]
+        if len(kept) != len(lines) - 1:
+            return [f"the checkpoint's physics_options has no single {option}= line"]
+        f.attrs["physics_options"] = "".join(kept).encode()
+        if attribute in f["shear_state"].attrs:
+            del f["shear_state"].attrs[attribute]
+    return []
+
+
+def older_checkpoint_resume(tally, stage, ref):
+    """A checkpoint from before an option existed resumes at the option's default (what the
+    older run did), to the same data, and is refused with the option set otherwise."""
+    for extra, accepted in (([], True), (["--hold-after", "2"], False)):
+        name = ("shear: a checkpoint from before --hold-after resumes at its default, same data" if accepted
+                else "shear: a checkpoint from before --hold-after is refused with --hold-after 2")
+
+        def test(extra=extra, accepted=accepted, name=name):
+            problems, r = killed_after_first_checkpoint(stage)
+            if not problems:
+                problems = as_older_checkpoint(stage.ckpt, "hold-after", "hold_after")
+            if problems:
+                tally.record(name, problems, r.describe())
+                return
+            r = stage.run(extra=extra)
+            if accepted:
+                problems = [] if r.rc == 0 else [f"exit status {r.rc}, expected 0"]
+                problems += h5_differences(ref, stage.out, attributes=False) if os.path.isfile(stage.out) else ["no output"]
+            else:
+                problems = error_problems(stage.name, r, ["hold-after"], quiet=True)
+                if os.path.exists(stage.out):
+                    problems.append("an output was written")
+            tally.record(name, problems, r.describe() if problems else "")
+        tally.guard(name, test)
+
+
 # ---- config replay -------------------------------------------------------------------------
 
 def config_replay(tally, stage, ref, folder):
@@ -459,6 +501,9 @@ def main():
                         quiet=False, ref=refs["equilibrate"])
         accepted_resume(tally, shear, "shear: resume with --threads 2 and without --quiet is accepted, same data",
                         extra=["--threads", "2"], quiet=False, ref=refs["shear"])
+
+        if refs["shear"]:
+            older_checkpoint_resume(tally, shear, refs["shear"])
 
         for s in stages:
             if refs[s.name]:
