@@ -118,6 +118,18 @@ def agreement(a):
     # chi-squared survival function for integer dof (regularised upper gamma).
     p = chi2_sf(chi2, dof)
     print(f"\nchi2 = {chi2:.2f} over {dof} differences, p = {p:.3f}")
+    # The fines' sampled overlaps (percola-shear's fine_overlap_q999: at every sample, each
+    # fine's largest overlap over its radius; the quantile over the touching samples), over
+    # the simulated time each run had; the issue asks for a ratio within 1.5x.
+    print("\n| R | gd* | simulated s, two-way / sub-cycled | 99.9 % overlap / r_f, two-way | sub-cycled | ratio | within 1.5x |")
+    print("|---|---|---|---|---|---|---|")
+    for ref, sub in a.pair:
+        r, s = summary(ref), summary(sub)
+        x, y = (float(v.get("fine_overlap_q999", float("nan"))) for v in (r, s))
+        ratio = y / x if x > 0 else float("nan")
+        ok = "yes" if math.isfinite(ratio) and 1 / 1.5 <= ratio <= 1.5 else ("no" if math.isfinite(ratio) else "not recorded")
+        print(f"| {float(r['R']):g} | {float(r['gamma_dot_star']):.3g} | {float(r['simulated_time']):.3g} / "
+              f"{float(s['simulated_time']):.3g} | {x:.3g} | {y:.3g} | {ratio:.2f} | {ok} |")
 
 
 def chi2_sf(x, k):

@@ -303,6 +303,25 @@ std::array<std::int32_t, kCageSize> nearest_cage(const Particles& p, const Box& 
   return cage;
 }
 
+double ShearRun::fine_overlap_ratio(std::size_t k) const {
+  // Brute force over the spheres, as for the cages: once per sample per fine.
+  const auto& p = s_.particles;
+  const Vec3d at = fine_position(k);
+  const double r = fine_radius_;
+  double worst = std::max(r - (at.y - s_.box.y_bottom), r - (s_.top.y - at.y));
+  for (std::size_t b = 0; b < p.size(); ++b) {
+    if (p.kind_of(b) == Kind::Fine) continue;  // fines never touch each other
+    const double reach = r + p.radius[b], dy = p.y[b] - at.y;
+    if (std::fabs(dy) >= reach) continue;
+    double dx = p.x[b] - at.x, dz = p.z[b] - at.z;
+    dx -= s_.box.Lx * std::round(dx / s_.box.Lx);
+    dz -= s_.box.Lz * std::round(dz / s_.box.Lz);
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    if (d2 < reach * reach) worst = std::max(worst, reach - std::sqrt(d2));
+  }
+  return worst > 0 ? worst / r : 0.0;
+}
+
 void ShearRun::update_cages() {
   // Brute force over the bed: a check falls every window/8, hundreds of steps apart, so
   // this costs a few per cent of a step's work at most.
@@ -376,6 +395,8 @@ void ShearRun::after_step(double t0) {
       in_band[k] = y >= lo && y <= hi;
       vy[k] = fine_vy(k);
       measurement_.add_height(k, t1, y, lo, hi, s_.gap());
+      fine_overlaps_.add(fine_overlap_ratio(k));
+      ++fine_overlap_samples_;
     }
     double nb = 0, sb = 0, s2b = 0;
     const auto& p = s_.particles;
@@ -509,6 +530,10 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.n_bed_steps = std::int64_t(s_.step_count - first_step_);
   m.n_fine_steps = fine_steps_;
   m.max_fine_overlap_ratio = fine_ratio;
+  m.fine_overlap_q999 = fine_overlaps_.quantile(0.999);
+  m.fine_overlap_samples = fine_overlaps_.total();
+  m.fine_overlap_touching =
+      fine_overlap_samples_ > 0 ? double(m.fine_overlap_samples) / double(fine_overlap_samples_) : kNaN;
   return m;
 }
 
@@ -542,7 +567,9 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("stopped_by", m.stopped_by).add("target_stderr", m.target_stderr)
       .add("worst_relative_stderr", m.worst_relative_stderr).add("n_bed_steps", m.n_bed_steps)
       .add("n_fine_steps", m.n_fine_steps)
-      .add("max_fine_overlap_ratio", m.max_fine_overlap_ratio).add("overlap_bound", m.overlap_bound);
+      .add("max_fine_overlap_ratio", m.max_fine_overlap_ratio).add("overlap_bound", m.overlap_bound)
+      .add("fine_overlap_q999", m.fine_overlap_q999).add("fine_overlap_samples", m.fine_overlap_samples)
+      .add("fine_overlap_touching", m.fine_overlap_touching);
   return r;
 }
 
@@ -602,6 +629,8 @@ void ShearRun::write_checkpoint(h5::File& f, double wall_seconds_this_process) c
   f.set_attr(g, "fine_steps", fine_steps_);
   f.set_attr(g, "units", "max_time s, fine_radius m, fine_mass kg, fine_density kg/m^3, wall_seconds s");
   measurement_.write(f, g + "/measurement");
+  f.write(g + "/fine_overlap_counts", fine_overlaps_.counts(), "1 (touching fine samples per bin, LogHistogram)");
+  f.set_attr(g, "fine_overlap_samples", fine_overlap_samples_);
   fines_->write(f, s_);
   if (trajectory_.enabled()) trajectory_.write_state(f, g + "/trajectory");
 }
@@ -652,6 +681,10 @@ ShearRun ShearRun::from_checkpoint(const h5::File& f) {
     r.first_step_ = r.s_.step_count;
   }
   r.measurement_.read(f, g + "/measurement");
+  if (f.exists(g + "/fine_overlap_counts")) {  // absent from older checkpoints: counted from the resume
+    r.fine_overlaps_.set_counts(f.read_int64(g + "/fine_overlap_counts"));
+    r.fine_overlap_samples_ = f.attr_int(g, "fine_overlap_samples");
+  }
   const std::size_t n = std::size_t(o.active_fines);
   r.fines_ = make_fines(o.coupling);
   r.fines_->read(f, r.s_, n);
@@ -726,6 +759,16 @@ void ShearRun::write_output(h5::File& f, const ShearSummary& summary) const {
   f.set_attr("/drift", "units", "fit_lags_from s");
   measurement_.drift().write(f, "/drift/sums");
   measurement_.write_samples(f, "/samples");
+  {
+    std::vector<double> edges;
+    for (std::size_t b = 0; b <= LogHistogram::kBins; ++b) edges.push_back(LogHistogram::lower_edge(b));
+    f.write("/overlap/fine_counts", fine_overlaps_.counts(), "1 (fine samples touching something, per bin)");
+    f.write("/overlap/edges", edges, "1 (bin edges, overlap over the fine's radius)");
+    f.set_attr("/overlap", "samples", fine_overlap_samples_);
+    f.set_attr("/overlap", "rule",
+               "at every sample, each fine's largest overlap with a bed or wall sphere or a wall plane over its "
+               "radius; samples touching nothing are counted in `samples` only");
+  }
   f.set_attr("/samples", "interval", ms.sample_interval);
   f.set_attr("/samples", "units", "interval s");
   f.set_attr("/statistics", "v_p", "total band displacement / total band residence time over all passes");

@@ -119,6 +119,11 @@ struct ShearSummary {
   // (sub-steps that advance every active fine; equal to the bed's in two-way).
   std::int64_t n_bed_steps = 0, n_fine_steps = 0;
   double max_fine_overlap_ratio = 0;  // largest overlap of a fine / its radius
+  // The fines' overlaps sampled at the sample interval (each fine's largest, with any bed or
+  // wall sphere or plane, over its radius): the 99.9 % quantile over the samples in which
+  // the fine touched something, how many those were, and their fraction of all samples.
+  double fine_overlap_q999 = 0, fine_overlap_touching = 0;
+  std::int64_t fine_overlap_samples = 0;
   double overlap_bound = 0;           // the System's invariant bound (set by the stage)
 };
 
@@ -168,6 +173,7 @@ class ShearRun {
   double dt_bed() const { return s_.params.dt; }
 
   Results results() const { return measurement_.results(s_.time); }
+  const LogHistogram& fine_overlaps() const { return fine_overlaps_; }  // the sampled overlaps (summary)
   ShearSummary summary(double wall_seconds_this_process) const;
 
   // Run length may change on resume (continuing to more passes, a later time or another
@@ -213,6 +219,10 @@ class ShearRun {
   double cpu_seconds_before_ = 0, cpu_at_start_ = 0;
   double cpu_seconds() const;
   PrecisionStop precision_;  // checkpointed, so that a resumed run stops where the uninterrupted one does
+  // Fine k's largest overlap now (with bed and wall spheres and the two planes) over its radius; 0: touching nothing.
+  double fine_overlap_ratio(std::size_t k) const;
+  LogHistogram fine_overlaps_;            // the touching samples' ratios (checkpointed)
+  std::int64_t fine_overlap_samples_ = 0;  // every fine sample, touching or not
   // Steps of this run: the System's step count at its start, and the fines' sub-steps.
   std::uint64_t first_step_ = 0;
   std::int64_t fine_steps_ = 0;

@@ -4,6 +4,9 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string>
+
+#include "core/error.hpp"
 
 namespace percola::percolation {
 namespace {
@@ -74,6 +77,46 @@ Estimate rms_about_mean(const std::vector<double>& count, const std::vector<doub
     const double mean = t[1] / t[0];
     return std::sqrt(std::max(0.0, t[2] / t[0] - mean * mean));
   });
+}
+
+void LogHistogram::add(double v) {
+  if (!(v > 0)) return;
+  const double at = (std::log10(v) - kFirstDecade) * kPerDecade;
+  const auto bin = std::size_t(std::clamp(std::floor(at), 0.0, double(kBins - 1)));
+  ++counts_[bin];
+}
+
+std::int64_t LogHistogram::total() const {
+  std::int64_t n = 0;
+  for (const auto c : counts_) n += c;
+  return n;
+}
+
+double LogHistogram::lower_edge(std::size_t bin) {
+  return std::pow(10.0, kFirstDecade + double(bin) / kPerDecade);
+}
+
+double LogHistogram::quantile(double q) const {
+  const std::int64_t n = total();
+  if (n == 0 || !(q > 0 && q < 1)) return std::numeric_limits<double>::quiet_NaN();
+  const double want = q * double(n);
+  double below = 0;
+  for (std::size_t b = 0; b < kBins; ++b) {
+    const double c = double(counts_[b]);
+    if (c > 0 && below + c >= want) {
+      const double f = (want - below) / c;
+      return lower_edge(b) * std::pow(lower_edge(b + 1) / lower_edge(b), f);
+    }
+    below += c;
+  }
+  return lower_edge(kBins);
+}
+
+void LogHistogram::set_counts(std::vector<std::int64_t> c) {
+  if (c.size() != kBins) throw Error("an overlap histogram needs " + std::to_string(kBins) + " bins");
+  for (const auto v : c)
+    if (v < 0) throw Error("an overlap histogram has a negative count");
+  counts_ = std::move(c);
 }
 
 }  // namespace percola::percolation

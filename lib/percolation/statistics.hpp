@@ -11,6 +11,7 @@
 // the correlation time are nearly independent, so correlations inside a batch cost no
 // honesty; B = 20 by default.
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <vector>
 
@@ -39,5 +40,27 @@ Estimate jackknife(std::size_t groups, const std::function<double(int)>& value);
 // in the band counts once per sample). Samples with n_i = 0 carry no weight.
 Estimate rms_about_mean(const std::vector<double>& count, const std::vector<double>& sum,
                         const std::vector<double>& sum_of_squares, std::size_t batches);
+
+// Counts of positive values in logarithmic bins, kPerDecade to a decade from 10^kFirstDecade
+// to 10^(kFirstDecade + kDecades) (values outside go to the first or the last bin), for a
+// high quantile of a long series without keeping it: the fines' overlaps sampled over a run
+// (docs/model.md, "Measurements"). Bins are 2.3 % wide, so a quantile is read to about 1 %.
+class LogHistogram {
+ public:
+  static constexpr int kPerDecade = 100, kFirstDecade = -7, kDecades = 8;
+  static constexpr std::size_t kBins = std::size_t(kPerDecade) * kDecades;
+  LogHistogram() : counts_(kBins, 0) {}
+  void add(double v);
+  std::int64_t total() const;
+  // The q quantile (0 < q < 1): the value below which a fraction q of the counts lies,
+  // geometric interpolation inside its bin; NaN when empty.
+  double quantile(double q) const;
+  static double lower_edge(std::size_t bin);  // bin's lower edge; bin kBins: the top
+  const std::vector<std::int64_t>& counts() const { return counts_; }
+  void set_counts(std::vector<std::int64_t> c);  // throws unless kBins of them, none negative
+
+ private:
+  std::vector<std::int64_t> counts_;
+};
 
 }  // namespace percola::percolation

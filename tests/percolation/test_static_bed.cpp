@@ -105,6 +105,27 @@ TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
   int open_traps = 0;
   for (const auto& e : r.traps) open_traps += !e.released;
   EXPECT_EQ(open_traps, o.active_fines);
+  // The sampled overlaps of fines at rest in the bed: no sample exceeds the largest overlap
+  // of any sub-step, and a resting fine's overlap is set by its weight.
+  std::printf("sampled fine overlaps: %lld touching samples (%.2f of all), 99.9 %% quantile %.4f, largest %.4f r_f\n",
+              (long long)m.fine_overlap_samples, m.fine_overlap_touching, m.fine_overlap_q999, m.max_fine_overlap_ratio);
+  EXPECT_GT(m.fine_overlap_touching, 0.5);
+  EXPECT_LE(m.fine_overlap_q999, m.max_fine_overlap_ratio * 1.0231);  // within a bin of the largest
+  EXPECT_GT(m.fine_overlap_q999, 0.0);
+  const System& s = run.system();
+  const auto& fine = s.material.kind[int(Kind::Fine)];
+  const double rf = run.fine_radius(), rb = 0.5 * s.box.d, pi = std::acos(-1.0);
+  const double weight = fine.density * 4.0 / 3.0 * pi * rf * rf * rf * s.params.gravity;
+  const double ystar = s.material.law(Kind::Fine, Kind::Bed).youngs_star, rstar = rf * rb / (rf + rb);
+  const double one_contact = std::pow(3 * weight / (4 * ystar * std::sqrt(rstar)), 2.0 / 3.0) / rf;
+  const double median = run.fine_overlaps().quantile(0.5);
+  std::printf("median sampled overlap %.3g r_f; the static Hertz overlap of the fine's weight on one bed sphere %.3g r_f\n",
+              median, one_contact);
+  // Most touching samples are of fines at rest, whose weight rests on one to three contacts:
+  // the largest carries from a third of it to all of it, an overlap from (1/3)^(2/3) = 0.48
+  // of the one-contact value to that value (measured: 0.97 of it).
+  EXPECT_GT(median, 0.4 * one_contact);
+  EXPECT_LT(median, 1.5 * one_contact);
 }
 
 TEST(StaticBed, HeldFinesAtR3AreReplaced) {
