@@ -11,10 +11,11 @@ gzip-compressed:
 - a shear run: every group but the state (/particles, /contacts, /neighbour, /tracer (the
   fines), /drift/sums) and the list of every trapping event (/trapping/all; the durations
   /trapping/duration stay); its time series (/samples, /depth) thinned to at most 500 rows
-  (attribute `stride` on the group), in single precision;
+  (attribute `stride` on the group), in single precision, and the per-pass table /passes in
+  single precision;
 - an equilibrate run: /summary, /history, /profiles and the final positions, velocities,
-  radii and kinds of the particles in single precision (the report's bed pictures), not the
-  state to shear from;
+  radii and kinds, in single precision, of the particles that cut the plane z = Lz/2 (those
+  the report's bed pictures draw), not the state to shear from;
 - a throats run: everything but the per-facet /constrictions (/P_p and the histogram stay);
 - an unfinished run (a checkpoint with no output yet): the whole checkpoint, so that the run
   goes on where it stopped, on this machine or another.
@@ -102,6 +103,17 @@ def new_group(dst, name, src_group):
     return g
 
 
+def mid_plane_rows(src):
+    """The particles whose sphere cuts the plane z = Lz/2: those the bed figure draws
+    (scripts/figures.py, fig6), about a twentieth of the bed."""
+    z = src["particles/position"][()][:, 2]
+    r = src["particles/radius"][()]
+    Lz = float(src["box"].attrs["Lz"])
+    dz = z - 0.5 * Lz
+    dz -= Lz * np.round(dz / Lz)
+    return np.abs(dz) < r
+
+
 def compact(src_path, dst_path, stage):
     """Writes the record of one finished stage output; returns what was left out."""
     dropped, thinned = [], []
@@ -129,12 +141,15 @@ def compact(src_path, dst_path, stage):
                     write_dataset(dst, name, rows.astype(np.float32) if rows.dtype.kind == "f" else rows, obj.attrs)
                     thinned.append(name)
                     return
+                if top == "passes" and obj.dtype.kind == "f":
+                    write_dataset(dst, name, obj[()].astype(np.float32), obj.attrs)
+                    return
             elif stage == "equilibrate":
                 if under(name, ("particles", "contacts", "neighbour", "control")):
                     if name not in BED_FIELDS:
                         dropped.append(name)
                         return
-                    data = obj[()]
+                    data = obj[()][mid_plane_rows(src)]
                     if data.dtype.kind == "f":
                         data = data.astype(np.float32)
                     write_dataset(dst, name, data, obj.attrs)
@@ -153,7 +168,8 @@ def compact(src_path, dst_path, stage):
         note = "compact record of " + os.path.basename(src_path)
         if stage == "equilibrate":
             note += ("; left out: the state (/contacts, /neighbour, /control and /particles but for position, "
-                     "velocity, radius and kind, kept in single precision): not a bed to shear from")
+                     "velocity, radius and kind of the particles that cut the plane z = Lz/2, kept in single "
+                     "precision): not a bed to shear from")
             dropped = [n for n in dropped if not under(n, ("particles", "contacts", "neighbour", "control"))]
         if dropped:
             state = STATE_GROUPS if stage == "shear" else THROAT_STATE
@@ -161,6 +177,8 @@ def compact(src_path, dst_path, stage):
             note += "; left out: " + ", ".join("/" + g for g in groups)
         if thinned:
             note += f"; time series thinned to at most {MAX_ROWS} rows (attribute stride), in single precision"
+        if stage == "shear" and "passes" in dst:
+            note += "; /passes in single precision"
         dst.attrs["record"] = note
     return dropped, thinned
 
