@@ -16,17 +16,24 @@
 namespace percola::percolation {
 namespace {
 
+// A tracer run in a static bed: R, fines at once, simulated time, seed.
+ShearOptions static_run(double R, std::int64_t fines, double max_time, std::uint64_t seed) {
+  ShearOptions o;
+  o.size_ratio = R;
+  o.coupling = Coupling::Tracer;
+  o.gamma_dot = 0.0;
+  o.passes = 0;
+  o.active_fines = fines;
+  o.max_time = max_time;
+  o.seed = seed;
+  return o;
+}
+
 TEST(StaticBed, FreeSiftingAtR8MatchesC1) {
   System bed = testing::prepared_bed(1);
   const double d = bed.box.d, g = bed.params.gravity;
-  ShearOptions o;
-  o.size_ratio = 8;
-  o.coupling = Coupling::Tracer;
-  o.gamma_dot = 0.0;
+  ShearOptions o = static_run(8, 4, 20, 3);
   o.passes = 26;
-  o.active_fines = 4;
-  o.max_time = 20;
-  o.seed = 3;
   ShearRun run(std::move(bed), o);
   run.run();
   const ShearSummary m = run.summary(0);
@@ -66,14 +73,7 @@ TEST(StaticBed, TrappingAtR3SaturatesWithinAFewDiameters) {
   // A taller bed (h about 19 d), so that the band starts about 4 d below the top plane.
   System bed = testing::prepared_bed(1, 16);
   const double d = bed.box.d;
-  ShearOptions o;
-  o.size_ratio = 3;
-  o.coupling = Coupling::Tracer;
-  o.gamma_dot = 0.0;
-  o.passes = 0;
-  o.active_fines = 24;
-  o.max_time = 0.6;
-  o.seed = 5;
+  ShearOptions o = static_run(3, 24, 0.6, 5);
   ShearRun run(std::move(bed), o);
   run.run();
   const ShearSummary m = run.summary(0);
@@ -133,14 +133,7 @@ TEST(StaticBed, HeldFinesAtR3AreReplaced) {
   // long is held, its pass ended, and another inserted in its slot, so that the insertions
   // are the slots plus the held passes plus any escaped, and none completes the band.
   System bed = testing::prepared_bed(1, 16);
-  ShearOptions o;
-  o.size_ratio = 3;
-  o.coupling = Coupling::Tracer;
-  o.gamma_dot = 0.0;
-  o.passes = 0;
-  o.active_fines = 24;
-  o.max_time = 0.6;
-  o.seed = 5;
+  ShearOptions o = static_run(3, 24, 0.6, 5);
   o.hold_after = 0.15;
   ShearRun run(std::move(bed), o);
   run.run();
