@@ -762,6 +762,16 @@ def parameters_section(study):
     return "\n".join(lines)
 
 
+MIN_PASSES_FOR_TRANSIT = 100  # the precision stop's least passes (lib/percolation/measurement.hpp)
+
+
+def uses_depth_slope(r):
+    """A sheared run whose passes outlast it: fewer passes than a precision look needs, most of its
+    insertions still open at the end, and a mean-depth slope in its summary."""
+    return (not r.is_static and 0 <= r.n_passes < MIN_PASSES_FOR_TRANSIT and is_finite(r.n_inserted)
+            and r.n_passes < 0.5 * r.n_inserted and is_finite(r.v_depth_star) and is_finite(r.v_depth_star_stderr))
+
+
 def runs_section(study):
     rows = []
     for g in study.groups:
@@ -770,6 +780,8 @@ def runs_section(study):
             vp = fmt_pm(r.v_p_star, r.v_p_star_stderr) if r.has_v_p else ("n/a (no passes)" if r.n_passes == 0 else "n/a (NaN)")
             vrms = fmt_pm(r.v_rms_star, r.v_rms_star_stderr) if is_finite(r.v_rms_star) else "n/a"
             vd = fmt_pm(r.v_d_star, r.v_d_star_stderr) if is_finite(r.v_d_star) else "n/a"
+            if uses_depth_slope(r):
+                vd = fmt_pm(r.v_depth_star, r.v_depth_star_stderr) + " (depth slope)"
             label = str(r.file.summary.get("trapping", ""))
             trap = (fmt_pm(t, terr) if is_finite(t) else label if label in ("none beyond the window",
                     "too few events beyond the cutoff") else "n/a")
@@ -790,6 +802,13 @@ def runs_section(study):
             "errors are standard errors.\n",
             table(("group", "gd*", "P0 (Pa)", "phi", "vd*", "vp* (transit)", "D_y*", "Pe", "vrms*", "vrms*_bed", "passes",
                    "t_trap*", "coupling", "control (force ratio)", "wall (s)", "file"), rows)]
+    slope = [r for r in study.runs if uses_depth_slope(r)]
+    if slope:
+        text.append(f"\n{len(slope)} run(s) ended with fewer than {MIN_PASSES_FOR_TRANSIT} passes and most of their "
+                    "insertions still open at the end, their passes outlasting the run: their vd* is the mean-depth slope, the slope of the open passes' mean depth below the insertion "
+                    "height against their age (docs/model.md, \"Measurements\"), fitted over the ages "
+                    + ", ".join(f"{fmt(r.depth_fit_from, 3)}–{fmt(r.depth_fit_to, 3)} s ({os.path.basename(r.path)})"
+                                for r in slope) + "; the fits do not use it.\n")
     no_passes = [r for r in study.runs if not r.has_v_p]
     if no_passes:
         text.append(f"\n{len(no_passes)} run(s) have no percolation velocity (no fine crossed the band, or vp* is NaN); "

@@ -254,6 +254,52 @@ void PercolationMeasurement::add_height(std::size_t k, double t, double y, doubl
   if (bin >= depth_sum_.size()) depth_sum_.resize(bin + 1, 0.0), depth_count_.resize(bin + 1, 0.0);
   depth_sum_[bin] += sl.pass.insert_height - (y - y_bottom_);
   depth_count_[bin] += 1;
+  const std::size_t groups = settings_.batches;
+  const std::size_t cell = (bin / kDepthSlopeBin) * groups + std::size_t(sl.pass.index) % groups;
+  if (cell >= slope_sum_.size()) slope_sum_.resize((cell / groups + 1) * groups, 0.0), slope_count_.resize(slope_sum_.size(), 0.0);
+  slope_sum_[cell] += sl.pass.insert_height - (y - y_bottom_);
+  slope_count_[cell] += 1;
+}
+
+void PercolationMeasurement::depth_slope(Results& r) const {
+  r.v_depth.value = r.v_depth.standard_error = kNaN;
+  const std::size_t G = settings_.batches, bins = slope_sum_.size() / G;
+  if (bins < 4) return;
+  std::vector<double> total(bins, 0.0);
+  for (std::size_t b = 0; b < bins; ++b)
+    for (std::size_t g = 0; g < G; ++g) total[b] += slope_count_[b * G + g];
+  const double most = *std::max_element(total.begin(), total.end());
+  std::size_t last = 0;
+  for (std::size_t b = 0; b < bins; ++b)
+    if (total[b] >= 0.5 * most) last = b;
+  const std::size_t first = (last + 1) / 4;
+  if (last < first + 3) return;  // fewer than 4 ages
+  const double width = kDepthSlopeBin * settings_.sample_interval;
+  // The count-weighted least-squares slope of the mean depth against the bin's mid age,
+  // without group `skip` (-1: all).
+  auto slope = [&](int skip) {
+    double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (std::size_t b = first; b <= last; ++b) {
+      double n = 0, d = 0;
+      for (std::size_t g = 0; g < G; ++g)
+        if (int(g) != skip) n += slope_count_[b * G + g], d += slope_sum_[b * G + g];
+      if (n <= 0) continue;
+      const double x = (double(b) + 0.5) * width, y = d / n;
+      sw += n, sx += n * x, sy += n * y, sxx += n * x * x, sxy += n * x * y;
+    }
+    const double den = sw * sxx - sx * sx;
+    return sw > 0 && den > 0 ? (sw * sxy - sx * sy) / den : kNaN;
+  };
+  // Groups with no depth sample in the fit carry nothing to leave out.
+  std::vector<int> used;
+  for (std::size_t g = 0; g < G; ++g) {
+    double n = 0;
+    for (std::size_t b = first; b <= last; ++b) n += slope_count_[b * G + g];
+    if (n > 0) used.push_back(int(g));
+  }
+  r.v_depth = jackknife(used.size(), [&](int i) { return -slope(i < 0 ? -1 : used[std::size_t(i)]); });
+  r.depth_fit_from = double(first) * width;
+  r.depth_fit_to = double(last + 1) * width;
 }
 
 void PercolationMeasurement::clear_samples() {
@@ -408,6 +454,7 @@ Results PercolationMeasurement::results(double t_end) const {
     r.depth_mean.push_back(sum[b] / count[b]);
     r.depth_count.push_back(count[b]);
   }
+  depth_slope(r);
   r.drift = drift_.results(settings_.batches);
   return r;
 }
@@ -482,6 +529,8 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
   write_samples(f, g + "/samples");
   f.write(g + "/depth_sum", depth_sum_, "m");
   f.write(g + "/depth_count", depth_count_, "1");
+  f.write(g + "/depth_slope_sum", slope_sum_, "m (per age bin of the depth slope and group of passes)");
+  f.write(g + "/depth_slope_count", slope_count_, "1");
   drift_.write(f, g + "/drift");
 }
 
@@ -555,6 +604,13 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
   depth_sum_ = f.read_doubles(g + "/depth_sum");
   depth_count_ = f.read_doubles(g + "/depth_count");
   if (depth_sum_.size() != depth_count_.size()) throw Error(f.path() + ": inconsistent depth datasets");
+  slope_sum_.clear(), slope_count_.clear();  // absent from older checkpoints: counted from the resume
+  if (f.exists(g + "/depth_slope_sum")) {
+    slope_sum_ = f.read_doubles(g + "/depth_slope_sum");
+    slope_count_ = f.read_doubles(g + "/depth_slope_count");
+    if (slope_sum_.size() != slope_count_.size() || slope_sum_.size() % settings_.batches != 0)
+      throw Error(f.path() + ": inconsistent depth-slope datasets");
+  }
   drift_.read(f, g + "/drift");
   if (drift_.slots() != n) throw Error(f.path() + ": inconsistent drift slots");
 }

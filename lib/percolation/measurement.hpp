@@ -35,6 +35,12 @@
 //   the v_rms samples, over all passes observed at that age: a pass that ended early
 //   (completed or escaped) keeps its last depth for the rest of the run, up to the age of
 //   the longest pass.
+// - The mean-depth slope v_depth: the least-squares slope of the mean depth of the open
+//   passes against their age, over the ages from a quarter of A to A, A the largest age that
+//   at least half as many passes reach as the most-sampled age; standard error by a
+//   jackknife over groups of passes (insertion order modulo the batches). It needs no pass
+//   to reach the band: the drift of runs whose passes outlast the run (docs/model.md,
+//   "Measurements").
 // - The bulk drift v_d and the diffusivity D_y from lagged displacements (drift.hpp): a
 //   completed pass's fine is followed for the largest lag before it is re-inserted
 //   (the slot's "extension"), counting in nothing else.
@@ -113,6 +119,8 @@ struct Results {
   std::int64_t n_passes = 0, n_inserted = 0, n_never_reached_band = 0, n_left_upward = 0,
                n_escaped = 0, n_inside_at_end = 0, n_trap_events = 0, n_held = 0;
   std::vector<double> depth_time, depth_mean, depth_count;
+  Estimate v_depth;                         // m/s, negative downward; NaN: too few ages
+  double depth_fit_from = kNaN, depth_fit_to = kNaN;  // s: the ages of its fit
   DriftResults drift;
 };
 
@@ -159,6 +167,7 @@ class PercolationMeasurement {
  public:
   static constexpr int kWindowChecks = 8;  // trap checks per window
   static constexpr int kMinTailEvents = 10;
+  static constexpr int kDepthSlopeBin = 64;  // sample intervals per age bin of the depth slope
 
   PercolationMeasurement() = default;
   PercolationMeasurement(const MeasurementSettings& settings, std::size_t slots, double start_time,
@@ -248,6 +257,10 @@ class PercolationMeasurement {
   std::vector<double> sample_time_, n_fine_, sum_fine_, sum2_fine_, n_bed_, sum_bed_, sum2_bed_, phi_;
   // Depth below insertion, by age bins of one sample interval.
   std::vector<double> depth_sum_, depth_count_;
+  // The open passes' depths for the depth slope: age bins of kDepthSlopeBin sample intervals
+  // x groups of passes (index modulo batches), sums and counts.
+  std::vector<double> slope_sum_, slope_count_;
+  void depth_slope(Results& r) const;
   DriftEstimator drift_;
 };
 

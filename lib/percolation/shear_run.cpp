@@ -484,6 +484,12 @@ ShearSummary ShearRun::summary(double wall_seconds_this_process) const {
   m.v_rms_star_stderr = r.v_rms.standard_error / speed;
   m.v_rms_bed = r.v_rms_bed.value;
   m.v_rms_bed_star = m.v_rms_bed / speed;
+  m.v_depth = r.v_depth.value;
+  m.v_depth_star = -m.v_depth / speed;
+  m.v_depth_stderr = r.v_depth.standard_error;
+  m.v_depth_star_stderr = m.v_depth_stderr / speed;
+  m.depth_fit_from = r.depth_fit_from;
+  m.depth_fit_to = r.depth_fit_to;
   m.n_passes = r.n_passes;
   m.mean_trap_time = r.mean_trap_time;
   m.trap_time = r.trap_tail.value;
@@ -551,7 +557,10 @@ stage::Summary summary_record(const ShearSummary& m) {
       .add("v_d_star_stderr", m.v_d_star_stderr).add("D_y", m.D_y, "m^2/s").add("D_y_stderr", m.D_y_stderr, "m^2/s")
       .add("D_y_star", m.D_y_star).add("Pe", m.Pe).add("drift_lag_max", m.drift_lag_max, "s")
       .add("v_rms", m.v_rms, "m/s").add("v_rms_star", m.v_rms_star).add("v_rms_star_stderr", m.v_rms_star_stderr)
-      .add("v_rms_bed", m.v_rms_bed, "m/s").add("v_rms_bed_star", m.v_rms_bed_star).add("n_passes", m.n_passes)
+      .add("v_rms_bed", m.v_rms_bed, "m/s").add("v_rms_bed_star", m.v_rms_bed_star)
+      .add("v_depth", m.v_depth, "m/s").add("v_depth_star", m.v_depth_star).add("v_depth_stderr", m.v_depth_stderr, "m/s")
+      .add("v_depth_star_stderr", m.v_depth_star_stderr).add("depth_fit_from", m.depth_fit_from, "s")
+      .add("depth_fit_to", m.depth_fit_to, "s").add("n_passes", m.n_passes)
       .add("mean_trap_time", m.mean_trap_time, "s").add("trap_time", m.trap_time, "s")
       .add("trap_time_stderr", m.trap_time_stderr, "s").add("trap_time_star", m.trap_time_star)
       .add("trap_cutoff", m.trap_cutoff, "s").add("n_trap_tail", m.n_trap_tail).add("trapping", m.trapping).add("phi", m.phi).add("P0", m.P0, "Pa")

@@ -89,6 +89,10 @@ struct ShearSummary {
   double v_d = 0, v_d_star = 0, v_d_stderr = 0, v_d_star_stderr = 0;
   double D_y = 0, D_y_stderr = 0, D_y_star = 0, Pe = 0, drift_lag_max = 0;
   double v_rms = 0, v_rms_star = 0, v_rms_star_stderr = 0, v_rms_bed = 0, v_rms_bed_star = 0;
+  // The mean-depth slope (measurement.hpp): the drift of the open passes from their depth
+  // against age, for runs whose passes outlast the run; the ages it was fitted over.
+  double v_depth = 0, v_depth_star = 0, v_depth_stderr = 0, v_depth_star_stderr = 0;
+  double depth_fit_from = 0, depth_fit_to = 0;
   std::int64_t n_passes = 0;
   // mean_trap_time: the detector's mean (set by its window); trap_time: the survival
   // curve's tail time beyond the cutoff (NaN with `trapping` "none beyond the window" or

@@ -78,7 +78,7 @@ def write_state_groups(f):
 
 
 def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, durations=False, d=D, e=0.8,
-                rho=2500.0):
+                rho=2500.0, extra=None):
     v = math.sqrt(G * d)
     gamma_dot = gd * math.sqrt(G / d)
     with h5py.File(path, "w") as f:
@@ -92,6 +92,7 @@ def write_shear(path, R, gd, vp, vp_err, vrms, n_passes=100, trap_scale=2.0, dur
             phi=0.575, P0=50.0 * (1 + 10 * gd), restitution_bed_fine=e, fine_density=rho,
             max_overlap_ratio=0.01, dt_bed=2e-5, dt_fine=2e-5 / R, dt_fraction=0.2, kappa=1.0, wall_seconds=30.0,
         )
+        values.update(extra or {})
         for k, x in values.items():
             s.attrs[k] = np.float64(x)
         s.attrs["n_passes"] = np.int64(n_passes)
@@ -411,6 +412,11 @@ class StudyReportVariants(unittest.TestCase):
                 vp = low_shear_v_p_star(gd, R, cls.PASSING, cls.C2[R]) if gd < 0.4 else cls.A[R] / gd
                 run(f"R{R}_gd{gd}", R, gd, vp, 0.2 if gd < 0.4 else 1.2 * gd ** 1.5)
         run("R2_gd0.03_d10", 2, 0.03, low_shear_v_p_star(0.03, 2, cls.PASSING, 1.0), 0.2, d=0.01)
+        # A run whose passes outlast it: 3 of 64 insertions done; its drift is the depth slope.
+        slow = low_shear_v_p_star(0.003, 2, cls.PASSING, 1.0)
+        run("R2_gd0.003_slow", 2, 0.003, slow, 0.2, n_passes=3,
+            extra=dict(n_inserted=64, v_depth_star=slow, v_depth_star_stderr=0.1 * slow, depth_fit_from=30.0,
+                       depth_fit_to=120.0))
         for gd in (0.5, 1.5):
             run(f"R2_gd{gd}_e0.4", 2, gd, 0.7 * cls.A[2] / gd, 1.2 * gd ** 1.5, e=0.4)
             run(f"R4_gd{gd}_rho250", 4, gd, cls.A[4] / gd, 1.03 * 1.2 * gd ** 1.5, rho=250.0)
@@ -462,6 +468,16 @@ class StudyReportVariants(unittest.TestCase):
         labels = [row[0] for row in fitted[1:]]
         self.assertIn("4,d=0.005,e=0.8,rho=250", labels)
         self.assertIn("4,d=0.005,e=0.8,rho=2500", labels)
+
+    def test_a_run_whose_passes_outlast_it_reports_the_depth_slope(self):
+        runs = section(self.report, "Runs")
+        row = next(l for l in runs.splitlines() if "R2_gd0.003_slow.h5" in l)
+        self.assertIn("(depth slope)", row)
+        self.assertIn("their vd* is the mean-depth slope", runs)
+        self.assertIn("30–120 s (R2_gd0.003_slow.h5)", runs)
+        # A run with its passes done keeps the lagged-displacement drift.
+        row = next(l for l in runs.splitlines() if "R2_gd0.005.h5" in l)
+        self.assertNotIn("depth slope", row)
 
     def test_restitution_points_off_the_law_disagree(self):
         self.assertEqual(verdict_of(self.rows, "restitution points"), "disagrees")
