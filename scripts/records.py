@@ -18,7 +18,8 @@ gzip-compressed:
   the report's bed pictures draw), not the state to shear from;
 - a throats run: everything but the per-facet /constrictions (/P_p and the histogram stay);
 - an unfinished run (a checkpoint with no output yet): the whole checkpoint, so that the run
-  goes on where it stopped, on this machine or another.
+  goes on where it stopped, on this machine or another; the most CPU invested first, while
+  they fit in --max-mb (a stale one, whose options changed since, is left out too).
 Each record's root attribute `record` says what was left out. records/options holds the
 option stamps the runs were made with.
 
@@ -239,6 +240,26 @@ def in_flight(cache):
     return out
 
 
+def stale_checkpoint(cache, target):
+    """True when an option stamp of the target is newer than its checkpoint (Makefile.study then
+    removes the checkpoint and starts the run afresh)."""
+    stamps = stamps_of(target)
+    t = os.path.getmtime(os.path.join(cache, target + ".ckpt.h5"))
+    return bool(stamps) and any(os.path.isfile(os.path.join(cache, "options", s)) and
+                                os.path.getmtime(os.path.join(cache, "options", s)) > t for s in stamps)
+
+
+def invested(ckpt):
+    """CPU seconds a checkpoint holds (a shear run's own count; 0 where it has none)."""
+    try:
+        with h5py.File(ckpt, "r") as f:
+            if "shear_state" in f and "cpu_seconds" in f["shear_state"].attrs:
+                return float(f["shear_state"].attrs["cpu_seconds"])
+    except OSError:
+        pass
+    return 0.0
+
+
 def dir_size(path):
     total = 0
     for root, _, files in os.walk(path):
@@ -264,19 +285,38 @@ def pack(cache, records, max_mb):
             shutil.copyfile(src + ".json", os.path.join(tmp, name + ".json"))
             manifest["records"].append({"file": name, "stage": stage, "output_bytes": os.path.getsize(src),
                                         "record_bytes": os.path.getsize(os.path.join(tmp, name))})
-        if in_flight(cache):
-            os.makedirs(os.path.join(tmp, "in-flight"))
-        for target in in_flight(cache):
-            ckpt = os.path.join(cache, target + ".ckpt.h5")
-            repack(ckpt, os.path.join(tmp, "in-flight", target + ".ckpt.h5"))
-            traj = os.path.join(cache, target + ".ckpt.trajectory")
-            if os.path.isfile(traj):
-                shutil.copyfile(traj, os.path.join(tmp, "in-flight", target + ".ckpt.trajectory"))
-            manifest["in_flight"].append({"target": target, "checkpoint_bytes": os.path.getsize(ckpt)})
         stamps = os.path.join(cache, "options")
         if os.path.isdir(stamps):
             shutil.copytree(stamps, os.path.join(tmp, "options"),
                             ignore=lambda d, names: [n for n in names if re.search(r"\.new(\.[0-9]+)?$", n)])
+        if dir_size(tmp) > max_mb * 1e6:
+            raise RecordsError(f"the finished runs' records alone would take {dir_size(tmp) / 1e6:.1f} MB, "
+                               f"more than --max-mb {max_mb:g}")
+        # The checkpoints, the most CPU invested first, while they fit: one left out only costs
+        # its rerun, and the manifest names it.
+        manifest["in_flight_left_out"] = []
+        targets = sorted(in_flight(cache), key=lambda t: (-invested(os.path.join(cache, t + ".ckpt.h5")), t))
+        if targets:
+            os.makedirs(os.path.join(tmp, "in-flight"))
+        for target in targets:
+            ckpt = os.path.join(cache, target + ".ckpt.h5")
+            if stale_checkpoint(cache, target):
+                manifest["in_flight_left_out"].append({"target": target, "cpu_seconds": invested(ckpt),
+                                                       "why": "its options changed since it was written: make starts it afresh"})
+                continue
+            dst = os.path.join(tmp, "in-flight", target + ".ckpt.h5")
+            repack(ckpt, dst)
+            traj = os.path.join(cache, target + ".ckpt.trajectory")
+            if os.path.isfile(traj):
+                shutil.copyfile(traj, dst[: -len(".h5")] + ".trajectory")
+            if dir_size(tmp) > max_mb * 1e6:
+                for f in (dst, dst[: -len(".h5")] + ".trajectory"):
+                    if os.path.exists(f):
+                        os.remove(f)
+                manifest["in_flight_left_out"].append({"target": target, "cpu_seconds": invested(ckpt),
+                                                       "why": f"over --max-mb {max_mb:g}: it runs again from the start"})
+                continue
+            manifest["in_flight"].append({"target": target, "checkpoint_bytes": os.path.getsize(ckpt)})
         total = dir_size(tmp)
         manifest["total_bytes"] = total
         with open(os.path.join(tmp, "MANIFEST.json"), "w") as f:
@@ -299,6 +339,9 @@ def pack(cache, records, max_mb):
     n_done = len(manifest["records"])
     print(f"{PROG}: {n_done} finished run(s) and {len(manifest['in_flight'])} checkpoint(s) in {records}: "
           f"{total / 1e6:.2f} MB", file=sys.stderr)
+    for left in manifest["in_flight_left_out"]:
+        print(f"{PROG}: the checkpoint of {left['target']} ({left['cpu_seconds']:.0f} CPU s) is left out: {left['why']}",
+              file=sys.stderr)
 
 
 def stamps_of(name):

@@ -48,6 +48,15 @@ study "$TMP/a" records > /dev/null 2>&1
 (cd "$R" && find . -type f | sort | xargs md5sum) > "$TMP/second.md5"
 cmp -s "$TMP/first.md5" "$TMP/second.md5" || fail "packing twice wrote different bytes: $(diff "$TMP/first.md5" "$TMP/second.md5" | head -n 4)"
 
+# 1b. A budget that holds the finished runs but not the checkpoint: it is left out and named.
+budget=$(awk -v b="$(du -sb --exclude=in-flight "$R" | cut -f1)" 'BEGIN { printf "%.6f", (b + 2000) / 1e6 }')
+mkdir -p "$TMP/f/ci" && cp -a "$TMP/a/ci/cache" "$TMP/f/ci/"
+study "$TMP/f" records RECORDS_MB=$budget > "$TMP/pack-small.log" 2>&1 || fail "records within $budget MB failed: $(tail -n 2 "$TMP/pack-small.log")"
+[ -e "$TMP/f/ci/records/in-flight/$NAME.ckpt.h5" ] && fail "the checkpoint was packed over the budget"
+grep -q "checkpoint of $NAME .* is left out" "$TMP/pack-small.log" || fail "pack did not say that it left the checkpoint out"
+/usr/bin/python3 -c "import json,sys; m=json.load(open(sys.argv[1])); sys.exit(0 if [x['target'] for x in m['in_flight_left_out']] == [sys.argv[2]] else 1)" \
+  "$TMP/f/ci/records/MANIFEST.json" "$NAME" || fail "the manifest does not name the checkpoint left out"
+
 # 2. The report from the records alone.
 mkdir -p "$TMP/b/ci" && cp -a "$R" "$TMP/b/ci/records"
 study "$TMP/b" records-report > "$TMP/report.log" 2>&1 || fail "records-report failed: $(tail -n 3 "$TMP/report.log")"
