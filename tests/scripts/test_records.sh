@@ -152,4 +152,4 @@ if bad:
 EOF2
 
 if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
-echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed; chunks stop and resume identical"
+echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; a checkpoint over the budget is left out and named; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed; chunks stop and resume identical"
