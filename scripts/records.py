@@ -415,8 +415,11 @@ def adoptable(cache):
 
     out = [n for n in names if good(n)]
     # Checkpoints of unfinished runs that were current (no stamp newer) and start from an
-    # adopted input: touched after it, so that make does not take them as stale.
-    for target in in_flight(cache):
+    # adopted input: touched after it, so that make does not take them as stale. A run being
+    # made again (its options changed) has an older output beside its checkpoint: its
+    # checkpoint counts too.
+    checkpoints = sorted(n[: -len(".ckpt.h5")] for n in os.listdir(cache) if n.endswith(".h5.ckpt.h5"))
+    for target in checkpoints:
         ckpt = os.path.join(cache, target + ".ckpt.h5")
         stamps = own_stamps(target)
         if stamps is None:
