@@ -24,9 +24,10 @@ values), falling as (0.1 / gd*)^0.4 above gd* = 0.1 (the default scene's R = 8 r
 0.159, 0.096 and 0.090 at gd* = 0.2, 0.4, 0.8 and 1.5); a static bed below the threshold
 holds its fines (the run goes to --max-time). A pass takes the fall from the insertion to the
 band's bottom (0.8 h) at vp* plus the drift's follow-up (--drift-lag fine collision times).
-The relative standard error after n passes is k / sqrt(n), k = 0.3 + 0.45 min(1, gd*) (the
-sensitivity runs' v_p: 0.27-0.28 at gd* = 0.03, 0.19-0.45 at 0.1, 0.74 at 1), and v_d needs 20
-jackknife blocks of 256 samples.
+The relative standard error after n passes is k / sqrt(n), k = 0.3 + 0.5 gd* (the sensitivity
+runs' v_p: 0.27-0.28 at gd* = 0.03, 0.19-0.45 at 0.1, 0.74 at 1; the paper grid's worst of v_d,
+v_p and v_rms on the default scene: 0.67 at gd* = 1 and 1.07 at 1.5 for R = 10, 0.88 at 1 for
+R = 6.5), and v_d needs 20 jackknife blocks of 256 samples.
 """
 
 import argparse
@@ -155,7 +156,7 @@ def vp_star_model(R, gd):
 
 
 def se_per_pass(gd):
-    return 0.3 + 0.45 * min(1.0, gd)
+    return 0.3 + 0.5 * gd
 
 
 # ---- per stage -----------------------------------------------------------------------------
