@@ -21,8 +21,8 @@ $(foreach R,$(BELOW_RT),$(foreach g,$(SLOW_GDSTARS),$(eval SHEAR_OPTS_R$(R)_GD$(
 # at the threshold these beds have (R at P_p = 0.99: 6.54 +- 0.02): its static bed held 62 of
 # 64 fines after 38 s, so it gets the same 20 s.
 $(foreach R,$(BELOW_RT) 6.5,$(eval SHEAR_OPTS_R$(R)_GDstatic := --max-time 20))
-# A static bed's closed pores never release a fine: one trapped for 2 s (eight times the
-# longest released trap in these beds) is held, its pass ended and left out of v_p, and
+# A static bed's closed pores never release a fine: one that goes no lower for 2 s (eight
+# times the longest released trap in these beds) is held, its pass ended and left out of v_p, and
 # another inserted (docs/model.md, "Held fines"). Without it the R = 7 and 10 statics did not
 # reach 2.5 % in 110 and 51 s: the stuck fines' band time held v_p's error at 4-13 %.
 SHEAR_OPTS_GDstatic := --hold-after 2

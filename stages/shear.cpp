@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
   app.add_option("--trap-exit", o.trap_exit, "a trapped fine is released when it is this far from where it was trapped, in d_f (>= --trap-fraction)")->capture_default_str()->check(positive(1e6));
   app.add_option("--trap-cutoff", o.trap_cutoff, "start of the trapping-time tail, in trap windows (>= 1): the reported "
                  "trapping time is the mean excess duration of the events beyond it")->capture_default_str()->check(between(1, 1e4));
-  app.add_option("--hold-after", o.hold_after, "a fine trapped this long (s) without release is held: its pass ends (status held, "
+  app.add_option("--hold-after", o.hold_after, "a fine that goes no lower by the trap exit distance for this long (s) is held: its pass ends (status held, "
                  "counted as n_held, left out of v_p) and a new fine is inserted; for static beds, whose closed pores never "
                  "release; 0: never")->capture_default_str()->check(non_negative(1e6));
   app.add_option("--trap-frame", trap_frame, "cage: the displacement is the fine's less that of the 4 bed particles nearest to it "

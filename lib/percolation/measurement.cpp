@@ -113,6 +113,7 @@ void PercolationMeasurement::open(std::size_t k, double t, double y, double lo, 
   sl.pass.insert_height = y - y_bottom_;
   drift_.reset(k);
   sl.last_height = y - y_bottom_;
+  sl.progress_height = sl.last_height, sl.progress_time = t;
   if (y >= lo && y <= hi) {  // a band reaching the insertion height
     sl.entered = sl.inside = true;
     sl.pass.entry_time = t;
@@ -126,6 +127,7 @@ StepEvent PercolationMeasurement::track(std::size_t k, double t0, double y0, dou
   if (sl.extension) return StepEvent::None;
   PassRecord& p = sl.pass;
   sl.last_height = y1 - y_bottom_;
+  if (sl.last_height < sl.progress_height - settings_.trap_exit) sl.progress_height = sl.last_height, sl.progress_time = t1;
   // The step's segment clipped to the band (linear in time inside the step).
   if (y1 != y0) {
     const double a = std::clamp(y0, lo, hi), b = std::clamp(y1, lo, hi);
@@ -512,6 +514,10 @@ void PercolationMeasurement::write(h5::File& f, const std::string& g) const {
           "m, s, s, m, m (last height, trap start, last trapped check, trap height, its detector-frame height)", {n, 5});
   f.write(g + "/slot_window", window, "s, m, m (trap-check times, heights, heights in the detector's frame)",
           {n, 3 * std::size_t(kWindowSize)});
+  std::vector<double> progress;
+  for (const auto& sl : slots_) progress.push_back(sl.progress_height), progress.push_back(sl.progress_time);
+  f.write(g + "/slot_progress", progress, "m, s (height when the pass last went lower by the trap exit distance, and when)",
+          {n, 2});
 
   std::vector<double> start, duration, height;
   std::vector<std::int32_t> released, in_band;
@@ -575,6 +581,13 @@ void PercolationMeasurement::read(const h5::File& f, const std::string& g) {
     sl.window_y.assign(w + kWindowSize, w + 2 * kWindowSize);
     sl.window_frame.assign(w + 2 * kWindowSize, w + 3 * kWindowSize);
     if (sl.window_head < 0 || sl.window_head >= kWindowSize) throw Error(f.path() + ": damaged trap window");
+    // Absent from older checkpoints (no run held fines then): progress counted from the resume on.
+    sl.progress_height = sl.last_height, sl.progress_time = kNaN;
+  }
+  if (f.exists(g + "/slot_progress")) {
+    const auto progress = f.read_doubles(g + "/slot_progress");
+    if (progress.size() != 2 * n) throw Error(f.path() + ": inconsistent fine slot datasets");
+    for (std::size_t k = 0; k < n; ++k) slots_[k].progress_height = progress[2 * k], slots_[k].progress_time = progress[2 * k + 1];
   }
 
   const auto start = f.read_doubles(g + "/traps/start_time");

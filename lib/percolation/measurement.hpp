@@ -6,8 +6,10 @@
 //   displacement inside the band) is accumulated step by step, each step's segment
 //   clipped to the band by linear interpolation, so crossings are timed within a step.
 //   A pass ends when the fine reaches the bottom of the band (completed), when it leaves
-//   the gap (escaped), or at the end of the run (inside the band, above it after leaving
-//   it upward, or never having reached it).
+//   the gap (escaped), when it has gone no lower by the trap exit distance for the hold
+//   time (held: a static bed's closed pore; optional, docs/model.md, "Held fines"), or at
+//   the end of the run (inside the band, above it after leaving it upward, or never having
+//   reached it).
 // - v_p = total band displacement / total band residence time over all passes but the
 //   held ones, those still inside at the end included; standard error by batch jackknife over passes in
 //   order of band entry (statistics.hpp).
@@ -63,7 +65,7 @@ enum class PassStatus : std::int32_t {
   NeverReachedBand = 2,  // above the band when the run ended, never having entered it
   AboveBandAtEnd = 3,    // had entered, left upward, and was above the band at the end
   Escaped = 4,           // left the gap between the two planes
-  Held = 5,              // trapped for the hold time without release, then taken out
+  Held = 5,              // no lower by the trap exit distance for the hold time, then taken out
 };
 inline constexpr const char* kPassStatusMapping =
     "0=completed,1=inside_at_end,2=never_reached_band,3=above_band_at_end,4=escaped,5=held";
@@ -98,7 +100,7 @@ struct MeasurementSettings {
   double trap_threshold = 0;               // m: an event starts when the window's displacement is below it
   double trap_exit = 0;                    // m: and ends when the fine is this far from where it started
   double trap_cutoff = 0;                  // s, >= trap_window: where the survival tail starts
-  double hold_after = 0;                   // s: a fine trapped this long unreleased is held; 0: never
+  double hold_after = 0;                   // s: a fine that goes no lower (by trap_exit) this long is held; 0: never
   std::size_t batches = 20;                // for the standard errors
   DriftSettings drift;
 };
@@ -199,11 +201,12 @@ class PercolationMeasurement {
   void trap_check(std::size_t k, double t, double y, double y_frame, double lo, double hi);
   void trap_check(std::size_t k, double t, double y, double lo, double hi) { trap_check(k, t, y, y, lo, hi); }
   void finish_trap_checks(double t);  // advances the trap-check schedule past t
-  // After slot k's trap check at time t: trapped since at least the hold time ago, with no
-  // release (the caller then closes the pass as Held and inserts a new fine).
+  // At time t: slot k's fine has gone no lower than its lowest height by the trap exit
+  // distance for at least the hold time (a fine rattling in a closed pore as much as one
+  // resting in it; the caller then closes the pass as Held and inserts a new fine).
   bool hold_due(std::size_t k, double t) const {
     const Slot& sl = slots_[k];
-    return settings_.hold_after > 0 && sl.trapped && !sl.extension && t - sl.trap_start >= settings_.hold_after;
+    return settings_.hold_after > 0 && !sl.extension && t - sl.progress_time >= settings_.hold_after;
   }
   // One sample: the vertical velocity of each slot's fine that is inside the band, the
   // aggregates over the bed particles inside the band, and the band's volume fraction.
@@ -243,6 +246,8 @@ class PercolationMeasurement {
     bool trapped = false, trap_in_band = false;
     double trap_start = 0, trap_last = 0, trap_height = 0;
     double trap_frame = 0;  // the detector-frame height where the open event started
+    // The pass's progress: its height when it last went lower by the trap exit distance, and when.
+    double progress_height = 0, progress_time = 0;
   };
   void end_trap(std::size_t k, bool released);
 

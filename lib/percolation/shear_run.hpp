@@ -67,7 +67,7 @@ struct ShearOptions {
   double trap_fraction = 0.1;            // trapped below this vertical displacement, in d_f
   double trap_exit = 0.5;                // released this far from where it was trapped, in d_f
   double trap_cutoff = 2;                // start of the survival tail, in trap windows (>= 1)
-  double hold_after = 0;                 // s: a fine trapped this long unreleased is held (its pass ends); 0: never
+  double hold_after = 0;                 // s: a fine that goes no lower (by --trap-exit) this long is held (its pass ends); 0: never
   TrapFrame trap_frame = TrapFrame::Cage; // what the trap detector's displacement is relative to
   double fine_skin = 0.1;                // tracer neighbour skin, in d (raised if the bed is fast)
   std::size_t batches = 20;              // batches of the jackknife standard errors

@@ -1,7 +1,8 @@
 // Held fines (docs/model.md, "Held fines"): in a static bed a fine caught in a closed pore is
 // never released, and its band time grows with the run, so v_p over every pass falls as the
-// run goes on and its error bar does not shrink. With --hold-after H, a fine trapped for H
-// without release ends its pass as held, left out of v_p, and a new fine is inserted.
+// run goes on and its error bar does not shrink. With --hold-after H, a fine that has gone no
+// lower by the trap exit distance for H ends its pass as held, left out of v_p, and a new fine
+// is inserted.
 //
 // Two synthetic fines descend through the band [0, 1] at v = -0.1 (m/s, any units), from y =
 // 1 to below 0 and again. Fine 1 stops for good at y = 0.5 in its first pass. Without the
@@ -73,13 +74,12 @@ TEST(HeldFines, AStuckFineIsTakenOutOfVpAfterTheHoldTime) {
   // v_p with the hold: every pass it counts descends at exactly v.
   EXPECT_NEAR(held.r.v_p.value, -0.1, 1e-9);
   EXPECT_EQ(held.r.n_held, 1);
-  // The stuck fine stopped at t = 5 (0.5 below the top at 0.1 per unit time); the detector
-  // dates its event from the start of the first still window, from the threshold's 0.1
-  // time units before the stop to a window and a check after it, and the hold ends the pass
-  // the hold time after that start.
+  // The stuck fine stopped at t = 5 (0.5 below the top at 0.1 per unit time). Its last
+  // progress, a descent by the exit distance 0.05, fell within 0.05 / 0.1 before that, and the
+  // hold, looked at every trap check, ends the pass the hold time after it.
   const double check = 0.4 / PercolationMeasurement::kWindowChecks;
-  EXPECT_GT(held.held_end_time, 5.0 - 0.01 / 0.1 + hold - check);
-  EXPECT_LT(held.held_end_time, 5.0 + hold + 0.4 + check);
+  EXPECT_GT(held.held_end_time, 5.0 - 0.05 / 0.1 + hold - 0.02);
+  EXPECT_LT(held.held_end_time, 5.0 + hold + check + 0.02);
   // Without it the fine stays for the whole run, and v_p, the band displacement over the
   // band time of every pass, is far below v: fine 0's 6 passes at v and fine 1's 0.5 over
   // 60 s give 6.5 / (60 + 60) = 0.054.

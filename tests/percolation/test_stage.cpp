@@ -168,9 +168,10 @@ TEST(ShearStage, KilledTwoWayRunResumesBitForBit) {
 
 // In process: a run written to a checkpoint mid-way and continued from the file equals
 // the unsplit run, for both couplings (fine state, histories and accumulators included).
-void checkpoint_continues(Coupling coupling) {
+void checkpoint_continues(Coupling coupling, double hold_after = 0) {
   const System bed = testing::sheared_bed(4.43, 0.2);
   ShearOptions o;
+  o.hold_after = hold_after;
   o.size_ratio = coupling == Coupling::Tracer ? 5 : 3;
   o.coupling = coupling;
   o.passes = 0;
@@ -209,6 +210,8 @@ void checkpoint_continues(Coupling coupling) {
   }
   ASSERT_EQ(ra.traps.size(), rb.traps.size());
   EXPECT_GT(ra.passes.size(), 0u);
+  EXPECT_EQ(ra.n_held, rb.n_held);
+  if (hold_after > 0) EXPECT_GT(ra.n_held, 0) << "no fine was held: the test does not test the hold";
   if (coupling == Coupling::Tracer) {
     EXPECT_EQ(whole.tracer().x, resumed.tracer().x);
     EXPECT_EQ(whole.tracer().wz, resumed.tracer().wz);
@@ -221,6 +224,9 @@ void checkpoint_continues(Coupling coupling) {
 
 TEST(ShearStage, CheckpointContinuesBitForBitTracer) { checkpoint_continues(Coupling::Tracer); }
 TEST(ShearStage, CheckpointContinuesBitForBitTwoWay) { checkpoint_continues(Coupling::TwoWay); }
+// Held fines (a hold far shorter than the study's, so that some are held in 0.25 s): the
+// progress of each pass travels in the checkpoint.
+TEST(ShearStage, CheckpointContinuesBitForBitWithHeldFines) { checkpoint_continues(Coupling::Tracer, 0.02); }
 
 TEST(ShearStage, BadInputFailsWithOneLineAndNoFile) {
   const std::string out = scratch("bad.h5"), err = scratch("bad.err");
