@@ -240,6 +240,14 @@ def in_flight(cache):
     return out
 
 
+def stale_output(cache, name):
+    """True when an option stamp of the output (its own or its inputs') is newer than it."""
+    stamps = stamps_of(name)
+    t = os.path.getmtime(os.path.join(cache, name))
+    return bool(stamps) and any(os.path.isfile(os.path.join(cache, "options", s)) and
+                                os.path.getmtime(os.path.join(cache, "options", s)) > t for s in stamps)
+
+
 def stale_checkpoint(cache, target):
     """True when an option stamp of the target is newer than its checkpoint (Makefile.study then
     removes the checkpoint and starts the run afresh)."""
@@ -276,10 +284,14 @@ def pack(cache, records, max_mb):
     os.chmod(tmp, 0o755)  # a folder like any other (mkdtemp makes it private)
     try:
         manifest = {"records": [], "in_flight": []}
+        manifest["stale_left_out"] = []
         for name in finished_outputs(cache):
             src = os.path.join(cache, name)
             stage = stage_of(src)
             if stage not in ("shear", "equilibrate", "throats"):
+                continue
+            if stale_output(cache, name):  # made with options since changed: make runs it again
+                manifest["stale_left_out"].append(name)
                 continue
             dropped, thinned = compact(src, os.path.join(tmp, name), stage)
             shutil.copyfile(src + ".json", os.path.join(tmp, name + ".json"))
@@ -339,6 +351,8 @@ def pack(cache, records, max_mb):
     n_done = len(manifest["records"])
     print(f"{PROG}: {n_done} finished run(s) and {len(manifest['in_flight'])} checkpoint(s) in {records}: "
           f"{total / 1e6:.2f} MB", file=sys.stderr)
+    for name in manifest["stale_left_out"]:
+        print(f"{PROG}: {name} is left out: its options changed since it was made (make runs it again)", file=sys.stderr)
     for left in manifest["in_flight_left_out"]:
         print(f"{PROG}: the checkpoint of {left['target']} ({left['cpu_seconds']:.0f} CPU s) is left out: {left['why']}",
               file=sys.stderr)

@@ -1,7 +1,8 @@
 """What `make adopt` takes as up to date (scripts/records.py adoptable): finished outputs no
 option stamp is newer than, on adopted inputs, and the checkpoints of runs under way on
 those inputs, among them a run being made again after its options changed (its old output
-still beside its new checkpoint), which an adopt must not lose."""
+still beside its new checkpoint), which an adopt must not lose; and what `records` takes as
+stale (left out of the records)."""
 
 import os
 import sys
@@ -49,6 +50,12 @@ class Adoptable(unittest.TestCase):
         self.assertNotIn("shear-base-R8-static-base.h5", got)
         self.assertIn("shear-base-R8-static-base.h5.ckpt.h5", got)
         self.assertIn("shear-base-R10-gd0.1-base.h5.ckpt.h5", got)
+
+    def test_pack_takes_the_stale_output_as_stale(self):
+        # `records` leaves it out (a restored study would otherwise take it as done).
+        self.assertTrue(records.stale_output(self.cache, "shear-base-R8-static-base.h5"))
+        self.assertFalse(records.stale_output(self.cache, "shear-base-R8-gd0.1-base.h5"))
+        self.assertFalse(records.stale_checkpoint(self.cache, "shear-base-R8-static-base.h5"))
 
     def test_a_checkpoint_older_than_its_stamp_is_not_kept(self):
         touch(os.path.join(self.cache, "shear-base-R8-static-base.h5.ckpt.h5"), 250)
