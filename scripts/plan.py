@@ -27,7 +27,8 @@ band's bottom (0.8 h) at vp* plus the drift's follow-up (--drift-lag fine collis
 The relative standard error after n passes is k / sqrt(n), k = 0.3 + 0.5 gd* (the sensitivity
 runs' v_p: 0.27-0.28 at gd* = 0.03, 0.19-0.45 at 0.1, 0.74 at 1; the paper grid's worst of v_d,
 v_p and v_rms on the default scene: 0.67 at gd* = 1 and 1.07 at 1.5 for R = 10, 0.88 at 1 for
-R = 6.5), and v_d needs 20 jackknife blocks of 256 samples.
+R = 6.5), and v_d needs 20 jackknife blocks of 256 samples, after which the confirming quarter
+more passes takes the run to 1.2 times the blocks' time (1.15-1.24 on that grid).
 """
 
 import argparse
@@ -215,7 +216,9 @@ def predict_shear(opts, ctx):
         if target > 0:
             k = se_per_pass(gd)
             n = max(100.0, (k / target) ** 2) * 1.25
-            tf = max(time_for(n), 20 * 256 * interval)
+            # The drift's 20 blocks, then the confirming quarter more passes: 1.15-1.24 times
+            # the blocks' time on the paper grid's runs that ended there (1.2 taken).
+            tf = max(time_for(n), 1.2 * 20 * 256 * interval)
             if tf < t:
                 t, why = tf, f"--target-stderr {target:g} (~{n:.0f} passes)"
         basis.append(f"vp* {vp:.3g} (model)")
