@@ -10,9 +10,11 @@ study's cache runs to hundreds of MB. A record keeps what the report and later a
 gzip-compressed:
 - a shear run: every group but the state (/particles, /contacts, /neighbour, /tracer (the
   fines), /drift/sums) and the list of every trapping event (/trapping/all; the durations
-  /trapping/duration stay); its time series (/samples, /depth) thinned to at most 500 rows
-  (attribute `stride` on the group), in single precision, and the per-pass table /passes in
-  single precision;
+  /trapping/duration stay, in single precision); its time series (/samples, /depth) thinned
+  to at most 500 rows (attribute `stride` on the group), in single precision, and the
+  per-pass table /passes in single precision. Where the finished runs' records would not fit
+  in --max-mb, every shear record also leaves out /passes and /trapping/duration (the report,
+  figures and fits read neither; the manifest says `lean`);
 - an equilibrate run: /summary, /history, /profiles and the final positions, velocities,
   radii and kinds, in single precision, of the particles that cut the plane z = Lz/2 (those
   the report's bed pictures draw), not the state to shear from;
@@ -49,6 +51,7 @@ PROG = "records.py"
 MAX_ROWS = 500
 MAX_DATASET_BYTES = 256 * 1024  # any other dataset larger than this is left out (and named)
 STATE_GROUPS = ("particles", "contacts", "neighbour", "drift/sums", "tracer", "trapping/all")
+LEAN_GROUPS = ("passes", "trapping/duration")  # also left out of a lean record
 SERIES_GROUPS = ("samples", "depth")
 BED_FIELDS = ("particles/position", "particles/velocity", "particles/radius", "particles/kind")
 THROAT_STATE = ("constrictions",)
@@ -115,24 +118,29 @@ def mid_plane_rows(src):
     return np.abs(dz) < r
 
 
-def compact(src_path, dst_path, stage):
-    """Writes the record of one finished stage output; returns what was left out."""
+def compact(src_path, dst_path, stage, lean=False):
+    """Writes the record of one finished stage output; returns what was left out. A lean
+    shear record leaves out LEAN_GROUPS too."""
     dropped, thinned = [], []
+    state_groups = STATE_GROUPS + (LEAN_GROUPS if lean else ())
     with h5py.File(src_path, "r") as src, new_file(dst_path) as dst:
         copy_attrs(src, dst)
         series_rows = {}
 
         def visit(name, obj):
             if isinstance(obj, h5py.Group):
-                if stage == "shear" and under(name, STATE_GROUPS):
+                if stage == "shear" and under(name, state_groups):
                     return
                 if stage == "throats" and under(name, THROAT_STATE):
                     return
                 new_group(dst, name, obj)
                 return
             if stage == "shear":
-                if under(name, STATE_GROUPS):
+                if under(name, state_groups):
                     dropped.append(name)
+                    return
+                if name == "trapping/duration" and obj.dtype.kind == "f":
+                    write_dataset(dst, name, obj[()].astype(np.float32), obj.attrs)
                     return
                 top = name.split("/")[0]
                 if top in SERIES_GROUPS and obj.ndim >= 1 and obj.shape[0] > MAX_ROWS:
@@ -173,13 +181,15 @@ def compact(src_path, dst_path, stage):
                      "precision): not a bed to shear from")
             dropped = [n for n in dropped if not under(n, ("particles", "contacts", "neighbour", "control"))]
         if dropped:
-            state = STATE_GROUPS if stage == "shear" else THROAT_STATE
+            state = state_groups if stage == "shear" else THROAT_STATE
             groups = sorted({next((g for g in state if under(n, (g,))), n) for n in dropped})
             note += "; left out: " + ", ".join("/" + g for g in groups)
         if thinned:
             note += f"; time series thinned to at most {MAX_ROWS} rows (attribute stride), in single precision"
         if stage == "shear" and "passes" in dst:
             note += "; /passes in single precision"
+        if stage == "shear" and "trapping/duration" in dst:
+            note += "; /trapping/duration in single precision"
         dst.attrs["record"] = note
     return dropped, thinned
 
@@ -285,25 +295,40 @@ def pack(cache, records, max_mb):
     try:
         manifest = {"records": [], "in_flight": []}
         manifest["stale_left_out"] = []
-        for name in finished_outputs(cache):
-            src = os.path.join(cache, name)
-            stage = stage_of(src)
-            if stage not in ("shear", "equilibrate", "throats"):
-                continue
-            if stale_output(cache, name):  # made with options since changed: make runs it again
-                manifest["stale_left_out"].append(name)
-                continue
-            dropped, thinned = compact(src, os.path.join(tmp, name), stage)
-            shutil.copyfile(src + ".json", os.path.join(tmp, name + ".json"))
-            manifest["records"].append({"file": name, "stage": stage, "output_bytes": os.path.getsize(src),
-                                        "record_bytes": os.path.getsize(os.path.join(tmp, name))})
+        manifest["lean"] = False
+
+        def pack_finished(lean):
+            manifest["records"], manifest["stale_left_out"] = [], []
+            for name in finished_outputs(cache):
+                src = os.path.join(cache, name)
+                stage = stage_of(src)
+                if stage not in ("shear", "equilibrate", "throats"):
+                    continue
+                if stale_output(cache, name):  # made with options since changed: make runs it again
+                    manifest["stale_left_out"].append(name)
+                    continue
+                compact(src, os.path.join(tmp, name), stage, lean)
+                shutil.copyfile(src + ".json", os.path.join(tmp, name + ".json"))
+                manifest["records"].append({"file": name, "stage": stage, "output_bytes": os.path.getsize(src),
+                                            "record_bytes": os.path.getsize(os.path.join(tmp, name))})
+
+        pack_finished(False)
         stamps = os.path.join(cache, "options")
         if os.path.isdir(stamps):
             shutil.copytree(stamps, os.path.join(tmp, "options"),
                             ignore=lambda d, names: [n for n in names if re.search(r"\.new(\.[0-9]+)?$", n)])
         if dir_size(tmp) > max_mb * 1e6:
-            raise RecordsError(f"the finished runs' records alone would take {dir_size(tmp) / 1e6:.1f} MB, "
-                               f"more than --max-mb {max_mb:g}")
+            # Too many runs for whole records: every shear record without its per-pass table and
+            # trapping durations, which nothing made from the records reads.
+            full = dir_size(tmp)
+            pack_finished(True)
+            manifest["lean"] = True
+            print(f"{PROG}: the finished runs' records would take {full / 1e6:.1f} MB, more than --max-mb "
+                  f"{max_mb:g}: the shear records leave out {', '.join('/' + g for g in LEAN_GROUPS)} "
+                  f"({dir_size(tmp) / 1e6:.1f} MB)", file=sys.stderr)
+        if dir_size(tmp) > max_mb * 1e6:
+            raise RecordsError(f"the finished runs' records alone would take {dir_size(tmp) / 1e6:.1f} MB "
+                               f"even without {', '.join('/' + g for g in LEAN_GROUPS)}, more than --max-mb {max_mb:g}")
         # The checkpoints, the most CPU invested first, while they fit: one left out only costs
         # its rerun, and the manifest names it.
         manifest["in_flight_left_out"] = []

@@ -57,6 +57,30 @@ grep -q "checkpoint of $NAME .* is left out" "$TMP/pack-small.log" || fail "pack
 /usr/bin/python3 -c "import json,sys; m=json.load(open(sys.argv[1])); sys.exit(0 if [x['target'] for x in m['in_flight_left_out']] == [sys.argv[2]] else 1)" \
   "$TMP/f/ci/records/MANIFEST.json" "$NAME" || fail "the manifest does not name the checkpoint left out"
 
+# 1c. A budget below the finished runs' whole records: the shear records leave out /passes and
+# /trapping/duration (which nothing made from the records reads), and the fit table is the same.
+full=$(find "$R" -path "$R/in-flight" -prune -o -type f ! -name MANIFEST.json -printf '%s\n' | awk '{ s += $1 } END { print s }')
+mkdir -p "$TMP/g/ci" && cp -a "$TMP/a/ci/cache" "$TMP/g/ci/"
+study "$TMP/g" records RECORDS_MB=$(awk -v b="$full" 'BEGIN { printf "%.6f", (b - 1) / 1e6 }') > "$TMP/pack-lean.log" 2>&1 ||
+  fail "lean records within the whole records' size less a byte failed: $(tail -n 2 "$TMP/pack-lean.log")"
+/usr/bin/python3 - "$TMP/g/ci/records" <<'PY' || fail "the lean records are not lean"
+import glob, json, sys, h5py
+m = json.load(open(sys.argv[1] + "/MANIFEST.json"))
+assert m["lean"] is True, m.get("lean")
+shear = glob.glob(sys.argv[1] + "/shear-*.h5")
+assert shear
+for f in shear:
+    with h5py.File(f, "r") as h:
+        assert "passes" not in h and "trapping/duration" not in h, f
+        assert "passes" in h.attrs["record"] or "/passes" in str(h.attrs["record"]), f
+PY
+grep -q "leave out /passes" "$TMP/pack-lean.log" || fail "pack did not say that the records are lean"
+"$BUILD/bin/percola-fit" $(ls "$TMP"/g/ci/records/shear-*.h5 "$TMP"/g/ci/records/throats-*.h5 | sed 's/^/--in /') \
+  --table "$TMP/g/fit-lean.md" --out "$TMP/g/fit-lean.h5" --quiet > /dev/null 2>&1 || fail "percola-fit on the lean records failed"
+"$BUILD/bin/percola-fit" $(ls "$R"/shear-*.h5 "$R"/throats-*.h5 | sed 's/^/--in /') \
+  --table "$TMP/g/fit-full.md" --out "$TMP/g/fit-full.h5" --quiet > /dev/null 2>&1 || fail "percola-fit on the records failed"
+cmp -s "$TMP/g/fit-lean.md" "$TMP/g/fit-full.md" || fail "the lean records' fit table differs"
+
 # 2. The report from the records alone.
 mkdir -p "$TMP/b/ci" && cp -a "$R" "$TMP/b/ci/records"
 study "$TMP/b" records-report > "$TMP/report.log" 2>&1 || fail "records-report failed: $(tail -n 3 "$TMP/report.log")"
@@ -152,4 +176,4 @@ if bad:
 EOF2
 
 if [ $failures -gt 0 ]; then echo "records: $failures check(s) failed" >&2; exit 1; fi
-echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; a checkpoint over the budget is left out and named; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed; chunks stop and resume identical"
+echo "records: packed ($(du -sh "$R" | cut -f1)), reproducible; a checkpoint over the budget is left out and named; over the budget the shear records go lean, with the same fit table; the report from the records alone has the cache's fit table; restored into an empty folder the killed run resumes identical; edited options are not restored; adopt after a rebuild re-runs only what changed; chunks stop and resume identical"
