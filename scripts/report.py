@@ -296,7 +296,8 @@ def comparisons(study, law_vrms):
             e = study_error(p)
             rng = f"{node.attrs.get('law', '')}, range >= {fmt(as_float(node.attrs.get('range_min')), 3)}"
             rows.append(Comparison(q, "1", fmt_pm(p[0], e), verdict(p[0], e, 1.0, 0.0),
-                                   f"{rng}; {int(as_float(node.attrs.get('n_points'), 0))} points"))
+                                   f"{rng}; {int(as_float(node.attrs.get('n_points'), 0))} points; the transit reads "
+                                   "above the bulk drift by the band bias, which grows with gd* (section High shear)"))
         else:
             rows.append(Comparison(q, "1", "—", not_measured("not fitted: " + node.reason())))
 
@@ -923,6 +924,72 @@ def trapping_check_section(study):
     return "\n".join(text)
 
 
+def band_bias(pe):
+    """How far the band transit v_p reads above the bulk drift v_d for a drift-diffusion at
+    Peclet number Pe over the band (docs/model.md, "Measurements"): 1 / (1 - (1 - exp(-Pe)) / Pe)."""
+    return 1.0 / (1.0 - -math.expm1(-pe) / pe) if pe > 0 else NAN
+
+
+def high_shear_section(study):
+    """At gd* >= 0.4: the transit's excess over the bulk drift against the band bias its Pe
+    predicts; the transit exponent with that bias divided out; the fines' and the bed's
+    fluctuation exponents and the bed's volume fraction. What the comparison's high-shear rows
+    rest on."""
+    runs = [r for r in base_runs(study) if r.gamma_dot_star >= 0.4 and r.has_v_p and is_finite(r.v_d_star)
+            and is_finite(r.v_d_star_stderr) and is_finite(r.Pe) and r.v_d_star > 0]
+    if not runs:
+        return ""
+    text = ["## High shear: the transit, the bulk drift and the fluctuations\n",
+            "Runs at gd* >= 0.4 of the default d, g, restitution and fine density. The transit vp* counts only the "
+            "time inside the band, so a fine that diffuses back out of its top is not charged for the excursion: "
+            "for a drift-diffusion it reads above the bulk drift vd* by the band bias 1 / (1 - (1 - exp(-Pe)) / Pe) "
+            "(docs/model.md, \"Measurements\"), which grows as Pe falls with shear. The ratio's error treats vp* and "
+            "vd* as independent (they are measured on the same fines, so it is an upper bound); Pe's own error "
+            "(a few per cent) is left out.\n"]
+    rows, chi2, corrected = [], 0.0, []
+    for r in sorted(runs, key=lambda r: (number(r.R), r.gamma_dot_star)):
+        ratio = r.v_p_star / r.v_d_star
+        err = ratio * math.hypot(r.v_p_star_stderr / r.v_p_star, r.v_d_star_stderr / r.v_d_star)
+        bias = band_bias(r.Pe)
+        z = (ratio - bias) / err
+        chi2 += z * z
+        corrected.append((number(r.R), r.gamma_dot_star, r.v_p_star / bias, r.v_p_star_stderr / bias))
+        rows.append((fmt(r.R, 3), fmt(r.gamma_dot_star, 3), fmt(r.Pe, 3), fmt_pm(r.v_p_star, r.v_p_star_stderr),
+                     fmt_pm(r.v_d_star, r.v_d_star_stderr), fmt_pm(ratio, err), fmt(bias, 4), f"{z:+.2f}",
+                     fmt(r.v_rms_star, 4), fmt(r.v_rms_bed_scaled, 4), fmt(r.phi, 4), fmt(r.P0, 4)))
+    text.append(table(("R", "gd*", "Pe", "vp* (transit)", "vd* (bulk)", "vp* / vd*", "band bias", "difference / sigma",
+                       "vrms*", "vrms*_bed", "phi", "P0 (Pa)"), rows))
+    n, p = len(rows), chi2_survival(chi2, len(rows))
+    worst = max(abs(float(r[7])) for r in rows)
+    text.append((f"The band bias accounts for the transit's excess over the bulk drift: chi2 = {fmt(chi2, 3)} over {n} "
+                 f"(p = {fmt(p, 2)}), the largest difference {fmt(worst, 2)} sigma." if p > 0.01 else
+                 f"The band bias does not account for the transit's excess over the bulk drift: chi2 = {fmt(chi2, 3)} "
+                 f"over {n} (p = {fmt(p, 2)}), the largest difference {fmt(worst, 2)} sigma."))
+    lines = []
+    law = joint_power_law(corrected)
+    if law is not None:
+        v, e, es, chi2_red, m = law
+        err = max(e, es) if is_finite(es) else e
+        lines.append(f"- The transit with the band bias divided out, vp* / bias = A_R gd*^-a: a = {fmt_pm(v, err)} "
+                     f"({m} points, chi2_red = {fmt(chi2_red, 3)}), to set beside the bulk drift's a in the comparison.")
+    for what, attr in (("fines", "v_rms_star"), ("bed", "v_rms_bed_scaled")):
+        pts = [(number(r.R), r.gamma_dot_star, 1 / getattr(r, attr), 1e-3 / getattr(r, attr)) for r in runs
+               if is_finite(getattr(r, attr)) and getattr(r, attr) > 0]
+        law = joint_power_law(pts)
+        if law is not None:
+            lines.append(f"- vrms* of the {what} against gd*, one exponent and a prefactor per R, equal weights in "
+                         f"ln vrms*: s = {fmt(law[0], 3)} ({law[4]} points).")
+    phis = [r.phi for r in runs if is_finite(r.phi)]
+    p0s = [r.P0 for r in runs if is_finite(r.P0)]
+    if phis and p0s:
+        lines.append(f"- The band's volume fraction stays at {fmt(min(phis), 4)}–{fmt(max(phis), 4)} over these runs, "
+                     f"held by the overburden pressure of each shear rate's bed, {fmt(min(p0s), 4)} to "
+                     f"{fmt(max(p0s), 4)} Pa (docs/model.md, \"Equilibration\").")
+    if lines:
+        text.append("\n" + "\n".join(lines))
+    return "\n".join(text) + "\n"
+
+
 def fits_section(study, law_vrms):
     text = ["## Fitted parameters\n"]
     fit = study.fit
@@ -1089,7 +1156,8 @@ def build_report(study, figures, plan_rows=None):
              f"({len(study.runs)} shear runs in {len(study.groups)} group(s)). Units: SI; scaled variables "
              "gd* = gamma_dot sqrt(d/g), vp* = -v_p / sqrt(g d), vrms* = v_rms / sqrt(g d).\n",
              notes_section(study), parameters_section(study), runs_section(study), beds_section(study),
-             throats_section(study), fits_section(study, law_vrms), trapping_check_section(study), comparison,
+             throats_section(study), fits_section(study, law_vrms), trapping_check_section(study),
+             high_shear_section(study), comparison,
              cost_section(study, plan_rows), figures_section(figures)]
     if study.preset_path:
         parts.append("## Study definition\n")

@@ -485,5 +485,52 @@ class StudyReportVariants(unittest.TestCase):
         self.assertIn("0 of 2 within 2 sigma", row[2])
 
 
+
+class HighShearBandBias(unittest.TestCase):
+    """The section "High shear": the transit's excess over the bulk drift against the band bias
+    1 / (1 - (1 - exp(-Pe)) / Pe) of each run's Pe. Runs at R = 4 and 8, gd* = 0.5, 1 and 1.5,
+    bulk drift vd* = A_R / gd* exactly, Pe falling from 20 to 2.5; one study whose transit is
+    vd* times the band bias (it accounts for the excess), one whose transit is vd* itself (it
+    does not: at Pe = 2.5 that is 1.6 times off, 20 of its 3 % errors)."""
+
+    PE = {0.5: 20.0, 1.0: 5.0, 1.5: 2.5}
+
+    def study(self, name, biased):
+        tmp = tempfile.mkdtemp(prefix="percola_report_bias_")
+        self.addCleanup(shutil.rmtree, tmp, True)
+        out = os.path.join(tmp, "results", name)
+        cache = os.path.join(out, "cache")
+        os.makedirs(cache)
+        shear = []
+        for R, A in ((4, 0.05), (8, 0.1)):
+            for gd, pe in self.PE.items():
+                vd = A / gd
+                bias = 1 / (1 - -math.expm1(-pe) / pe)
+                vp = vd * bias if biased else vd
+                path = os.path.join(cache, f"R{R}_gd{gd}.h5")
+                write_shear(path, R, gd, vp, 0.03 * vp, 1.1 * gd, extra=dict(v_d_star=vd, v_d_star_stderr=0.03 * vd, Pe=pe))
+                shear.append(path)
+        result = run_script("--study-dir", out, "--shear", *shear)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        return section(read_text(os.path.join(out, "report.md")), "High shear")
+
+    def test_band_bias_values(self):
+        sys.path.insert(0, os.path.join(REPO, "scripts"))
+        import report  # noqa: E402
+        for pe, want in ((10, 1.1111), (3, 1.4636), (1, math.e)):
+            self.assertAlmostEqual(report.band_bias(pe), want, places=4)
+
+    def test_transit_with_the_band_bias_is_accounted_for(self):
+        text = self.study("biased", True)
+        self.assertIn("The band bias accounts for the transit's excess", text)
+        self.assertEqual(len(tables(text)[0]) - 1, 6)
+        # With the bias divided out the transit falls as 1/gd*, as the bulk drift was made to.
+        self.assertRegex(text, r"vp\* / bias = A_R gd\*\^-a: a = 1\.000 ± 0\.0[0-9]+")
+
+    def test_transit_equal_to_the_drift_is_not(self):
+        text = self.study("unbiased", False)
+        self.assertIn("The band bias does not account for the transit's excess", text)
+
+
 if __name__ == "__main__":
     unittest.main()
