@@ -243,6 +243,7 @@ def comparisons(study, law_vrms):
             note = f"R at P_p = 0.99; {len(rts)} throats file(s)"
             if extremes:
                 note += f"; d / smallest open constriction: {fmt(float(np.mean(extremes)), 3)}"
+            note += static_hold_note(study)
             rows.append(Comparison("free-sifting threshold R_t", "≈ 6.5", fmt_pm(rt, err) if err > 0 else fmt(rt, 3),
                                    verdict(rt, err, 6.5, published_error("6.5")), note))
         else:
@@ -331,6 +332,19 @@ def same_or_both_unknown(a, b):
 def default_density(x):
     """The default fine density, or none recorded (older files)."""
     return not is_finite(x) or same_value(x, DEFAULT_FINE_DENSITY)
+
+
+def static_hold_note(study):
+    """The static beds' evidence on the threshold: per R, the fraction of the ended passes held
+    in closed pores (docs/model.md, "Held fines"); '' without static runs that record it."""
+    parts = []
+    for R in sorted({float(r.R) for r in study.runs if r.is_static}):
+        runs = [r for r in study.runs if r.is_static and float(r.R) == R and is_finite(r.n_held)]
+        held = sum(int(r.n_held) for r in runs)
+        ended = held + sum(max(0, r.n_passes) for r in runs)
+        if ended > 0:
+            parts.append(f"R = {fmt(R, 3)}: {held} of {ended}")
+    return "; static beds, fines held of those ended: " + ", ".join(parts) if parts else ""
 
 
 def base_runs(study):

@@ -116,10 +116,10 @@ def write_study(cache):
             fittable.append(path)
     # Static runs: R = 2 traps every fine (no pass, vp* NaN); R = 7 sifts at vp* = c1.
     path = os.path.join(cache, "shear_R2_static.h5")
-    write_shear(path, 2, 0.0, float("nan"), float("nan"), float("nan"), n_passes=0)
+    write_shear(path, 2, 0.0, float("nan"), float("nan"), float("nan"), n_passes=0, extra=dict(n_held=40))
     shear.append(path)
     path = os.path.join(cache, "shear_R7_static.h5")
-    write_shear(path, 7, 0.0, c1(7), 0.03 * c1(7), 0.3)
+    write_shear(path, 7, 0.0, c1(7), 0.03 * c1(7), 0.3, extra=dict(n_held=2))
     shear.append(path)
     fittable.append(path)
 
@@ -295,6 +295,9 @@ class StudyReport(unittest.TestCase):
         self.assertEqual(verdict_of(rows, "P_p(R = 6)"), "disagrees")  # 0.80 against 0.93
         self.assertEqual(verdict_of(rows, "P_p(R = 7)"), "agrees")
         self.assertEqual(verdict_of(rows, "static free-sifting vp*"), "agrees")  # vp* = 0.09 sqrt(7)
+        # The threshold's row names what the static beds held: all 40 at R = 2, 2 of 102 at R = 7.
+        row = next(r for r in rows if r[0] == "free-sifting threshold R_t")
+        self.assertIn("static beds, fines held of those ended: R = 2: 40 of 40, R = 7: 2 of 102", row[4])
         self.assertEqual(verdict_of(rows, "vp* grows monotonically"), "agrees")
         # The bulk drift equals vp* here: a = 1 exactly, b = 2/3.
         self.assertEqual(verdict_of(rows, "bulk drift: exponent a "), "agrees")
