@@ -6,7 +6,12 @@
 # barely move (R = 2 at gd* = 0.003: vp* ~ 0.001, a pass in ~100 s).
 # 64 fines at once: they never meet, and in the tracer (R >= 6.5) they do not act on the bed,
 # so their number changes only how fast passes accumulate (measured below the threshold:
-# results/bench/subcycled.md, "Active fines": 16 and 64 agree, chi2 = 7.1 over 5).
+# results/bench/subcycled.md, "Active fines": 16 and 64 agree, chi2 = 7.1 over 5). The tracer
+# runs of R = 7 and 8 at gd* >= 0.4 take 256 at once: at R = 10 and gd* = 1, 256 fines agreed
+# with 64 (chi2 = 4.6 over 3) and reached the 2.5 % target on 2.25 times less CPU
+# (results/bench/subcycled.md, "Tracer fines at once"). Below gd* = 0.4 a tracer run ends at
+# the drift's block floor whatever its fines, so 64 cost less there; R = 6.5 and 10 keep the
+# 64 their high-shear runs were made with.
 # `make -f Makefile.study plan STUDY=fig1` prints the predicted cost; the README gives it.
 # Throats on the beds at several gd* show that P_p hardly depends on the shear rate.
 PREPARE_OPTS := --seed 1
@@ -17,6 +22,7 @@ SHEAR_OPTS   := --passes 0 --max-time 120 --active-fines 64 --target-stderr 0.02
 BELOW_RT     := 2 3 4 5 6
 SLOW_GDSTARS := 0.003 0.005 0.01 0.02 0.03 0.05 0.1
 $(foreach R,$(BELOW_RT),$(foreach g,$(SLOW_GDSTARS),$(eval SHEAR_OPTS_R$(R)_GD$(g) := --target-stderr 0.05)))
+$(foreach R,7 8,$(foreach g,0.4 0.6 1 1.5,$(eval SHEAR_OPTS_R$(R)_GD$(g) := --active-fines 256)))
 # A static bed below the threshold holds its fines: 20 s shows that they stay. R = 6.5 sits
 # at the threshold these beds have (R at P_p = 0.99: 6.54 +- 0.02): its static bed held 62 of
 # 64 fines after 38 s, so it gets the same 20 s.

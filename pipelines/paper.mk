@@ -26,6 +26,9 @@ GDSTARS_g29.43 := 0.01303
 MAGENTA := d2.5 d10 d15 g4.91 g19.62 g29.43
 $(foreach b,$(MAGENTA),$(eval RATIOS_$(b) := 2 3 4 5 6)$(eval STATIC_$(b) := no)$(eval THROATS_GDSTARS_$(b) := none))
 GDSTARS_r7 := 0.02258 0.06773 0.2258 0.6773 2.258
+# Its two fastest points take fig1's 256 tracer fines of R = 7 at gd* >= 0.4.
+SHEAR_OPTS_R7_GD0.6773 := --active-fines 256
+SHEAR_OPTS_R7_GD2.258  := --active-fines 256
 RATIOS_r7  := 7
 STATIC_r7  := no
 THROATS_GDSTARS_r7 := none
