@@ -28,7 +28,9 @@ The relative standard error after n passes is k / sqrt(n), k = 0.3 + 0.5 gd* (th
 runs' v_p: 0.27-0.28 at gd* = 0.03, 0.19-0.45 at 0.1, 0.74 at 1; the paper grid's worst of v_d,
 v_p and v_rms on the default scene: 0.67 at gd* = 1 and 1.07 at 1.5 for R = 10, 0.88 at 1 for
 R = 6.5), and v_d needs 20 jackknife blocks of 256 samples, after which the confirming quarter
-more passes takes the run to 1.2 times the blocks' time (1.15-1.24 on that grid).
+more passes takes the run to 1.2 times the blocks' time (1.15-1.24 on that grid). More than 64
+fines at once are correlated (they share the band's state): the passes needed grow as
+(A / 64)^0.35 (R = 10 at gd* = 1: 1 255 passes with 256 fines against 775 with 64).
 """
 
 import argparse
@@ -215,7 +217,7 @@ def predict_shear(opts, ctx):
             t, why = time_for(passes), f"{passes} passes"
         if target > 0:
             k = se_per_pass(gd)
-            n = max(100.0, (k / target) ** 2) * 1.25
+            n = max(100.0, (k / target) ** 2 * max(1.0, A / 64) ** 0.35) * 1.25
             # The drift's 20 blocks, then the confirming quarter more passes: 1.15-1.24 times
             # the blocks' time on the paper grid's runs that ended there (1.2 taken).
             tf = max(time_for(n), 1.2 * 20 * 256 * interval)
