@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "percolation/measurement.hpp"
 #include "io/hdf5_file.hpp"
 #include "io/provenance.hpp"
 
@@ -37,6 +38,21 @@ void check_consistent(const h5::File& file, const std::string& scaled_name, doub
   }
 }
 
+// The rule of docs/model.md, "Measurements" (and scripts/report.py, uses_depth_slope): a
+// sheared run whose passes outlast it, with a finite mean-depth slope and error in /summary.
+bool uses_depth_slope(const h5::File& file) {
+  const std::string s = "/summary";
+  for (const char* name : {"gamma_dot", "n_passes", "n_inserted", "v_depth_star", "v_depth_star_stderr"})
+    if (!file.has_attr(s, name)) return false;
+  const std::int64_t passes = file.attr_int(s, "n_passes");
+  const double inserted = static_cast<double>(file.attr_int(s, "n_inserted"));
+  const double slope = file.attr_double(s, "v_depth_star");
+  const double error = file.attr_double(s, "v_depth_star_stderr");
+  return file.attr_double(s, "gamma_dot") > 0 && passes >= 0 &&
+         passes < percolation::kPrecisionMinPasses && static_cast<double>(passes) < 0.5 * inserted &&
+         std::isfinite(slope) && std::isfinite(error) && error > 0;
+}
+
 std::string file_stage(const h5::File& file) {
   io::check_format(file);
   return file.attr_string("/", "stage");
@@ -56,8 +72,10 @@ ShearPoint shear_point_from(const h5::File& file) {
   p.gamma_dot = finite_attr(file, s, "gamma_dot");
   if (p.gamma_dot < 0) throw Error(file.path() + ": /summary:gamma_dot is negative");
   p.gamma_dot_star = finite_attr(file, s, "gamma_dot_star");
-  p.v_p_star = finite_attr(file, s, "v_p_star");
-  p.v_p_star_stderr = finite_attr(file, s, "v_p_star_stderr");
+  p.drift_from_depth_slope = uses_depth_slope(file);
+  const char* drift = p.drift_from_depth_slope ? "v_depth_star" : "v_p_star";
+  p.v_p_star = finite_attr(file, s, drift);
+  p.v_p_star_stderr = finite_attr(file, s, std::string(drift) + "_stderr");
   p.v_rms_star = finite_attr(file, s, "v_rms_star");
   p.v_rms_star_stderr = finite_attr(file, s, "v_rms_star_stderr");
   p.n_passes = file.attr_int(s, "n_passes");
@@ -68,7 +86,10 @@ ShearPoint shear_point_from(const h5::File& file) {
 
   const double velocity_scale = std::sqrt(p.g * p.d);
   check_consistent(file, "gamma_dot_star", p.gamma_dot_star, p.gamma_dot * std::sqrt(p.d / p.g));
-  check_consistent(file, "v_p_star", p.v_p_star, -finite_attr(file, s, "v_p") / velocity_scale);
+  if (p.drift_from_depth_slope)
+    check_consistent(file, "v_depth_star", p.v_p_star, -finite_attr(file, s, "v_depth") / velocity_scale);
+  else
+    check_consistent(file, "v_p_star", p.v_p_star, -finite_attr(file, s, "v_p") / velocity_scale);
   check_consistent(file, "v_rms_star", p.v_rms_star,
                    finite_attr(file, s, "v_rms") / velocity_scale);
   return p;
@@ -137,7 +158,7 @@ FitInputs read_fit_inputs(const std::vector<std::string>& paths) {
     const auto file = h5::File::open(path);
     const std::string stage = file_stage(file);
     if (stage == "shear" && file.exists("/summary") && file.has_attr("/summary", "n_passes") &&
-        file.attr_int("/summary", "n_passes") == 0)
+        file.attr_int("/summary", "n_passes") == 0 && !uses_depth_slope(file))
       inputs.runs_without_passes.push_back(path);
     else if (stage == "shear")
       inputs.shear_points.push_back(shear_point_from(file));

@@ -24,6 +24,9 @@ struct ShearPoint {
   double v_rms_star = 0;  // v_rms / sqrt(g d)
   double v_rms_star_stderr = 0;
   std::int64_t n_passes = 0;
+  // v_p_star and its error are the mean-depth slope v_depth_star (docs/model.md,
+  // "Measurements"), not the band transit: a sheared run whose passes outlast it.
+  bool drift_from_depth_slope = false;
   double phi = 0;  // band volume fraction
   double P0 = 0;   // overburden pressure (Pa)
 
@@ -45,7 +48,9 @@ struct PassingProbabilityTable {
 };
 
 // Reads a shear-stage output; throws percola::Error naming the file on a missing or NaN
-// attribute or on gd*, vp* that disagree with gamma_dot, v_p, d, g.
+// attribute or on gd*, vp* that disagree with gamma_dot, v_p, d, g. A sheared run with
+// fewer than kPrecisionMinPasses passes, most of its insertions still open at its end and a
+// finite mean-depth slope gives that slope as its vp* (uses_depth_slope; the report's rule).
 ShearPoint read_shear_point(const std::string& path);
 // Reads a throats-stage output (same checks; R must be strictly increasing, 0 <= P_p <= 1).
 PassingProbabilityTable read_passing_probability(const std::string& path);

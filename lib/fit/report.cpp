@@ -83,8 +83,9 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
   // The data as read, with the masks of the points each fit used.
   std::vector<double> gd, gamma_dot, vp, vp_err, vrms, vrms_err, phi, P0;
   std::vector<std::int64_t> passes;
-  std::vector<std::int32_t> source;
+  std::vector<std::int32_t> source, depth_slope;
   for (const auto& p : g.points) {
+    depth_slope.push_back(p.drift_from_depth_slope ? 1 : 0);
     gd.push_back(p.gamma_dot_star), gamma_dot.push_back(p.gamma_dot);
     vp.push_back(p.v_p_star), vp_err.push_back(p.v_p_star_stderr);
     vrms.push_back(p.v_rms_star), vrms_err.push_back(p.v_rms_star_stderr);
@@ -103,6 +104,8 @@ void write_group(h5::File& f, const GroupFit& g, const StudyFit& study,
   f.write(data + "/P0", P0, "Pa");
   f.write(data + "/n_passes", passes, "1");
   f.write(data + "/source_index", source, "1");
+  f.write(data + "/drift_from_depth_slope", depth_slope,
+          "1 (1: v_p_star is the run's mean-depth slope v_depth_star, its passes outlasting it)");
   f.write(data + "/used_low_shear", g.used_low_shear, "1");
   f.write(data + "/used_high_shear_rate", g.used_high_shear_rate, "1");
   f.write(data + "/used_high_shear_fluctuation", g.used_high_shear_fluctuation, "1");
@@ -451,6 +454,15 @@ std::string markdown_table(const StudyFit& study) {
              "vrms* >= " + fmt(study.settings.high_shear_min_v_rms_star));
   joint_line(study.fluctuation_rate, "vrms* = D_R gd*^s", "s",
              "gd* >= " + fmt(study.settings.high_shear_min_gamma_dot_star));
+  std::vector<std::string> from_depth;
+  for (const auto& g : study.groups)
+    for (const auto& p : g.points)
+      if (p.drift_from_depth_slope) from_depth.push_back("R = " + g.label + ", gd* = " + fmt(p.gamma_dot_star));
+  if (!from_depth.empty()) {
+    md << "\nvp* from the mean-depth slope (fewer than 100 passes, most insertions still open): ";
+    for (std::size_t i = 0; i < from_depth.size(); ++i) md << (i ? "; " : "") << from_depth[i];
+    md << ".\n";
+  }
   if (!notes.empty()) {
     md << "\nNot fitted:\n\n";
     for (std::size_t i = 0; i < notes.size(); ++i) md << "[" << i + 1 << "] " << notes[i] << "\n";

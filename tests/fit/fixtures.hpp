@@ -54,6 +54,10 @@ struct ShearRun {
   double restitution_bed_fine = 0.8;
   double fine_density = 2500;
   std::string coupling = "two-way";
+  // The mean-depth slope and the insertions (written when n_inserted >= 0).
+  std::int64_t n_inserted = -1;
+  double v_depth_star = std::numeric_limits<double>::quiet_NaN();
+  double v_depth_star_stderr = std::numeric_limits<double>::quiet_NaN();
 };
 
 inline void write_shear_file(const std::string& path, const ShearRun& run) {
@@ -82,6 +86,12 @@ inline void write_shear_file(const std::string& path, const ShearRun& run) {
   f.set_attr(s, "restitution_bed_fine", run.restitution_bed_fine);
   f.set_attr(s, "fine_density", run.fine_density);
   f.set_attr(s, "coupling", run.coupling);
+  if (run.n_inserted >= 0) {
+    f.set_attr(s, "n_inserted", run.n_inserted);
+    f.set_attr(s, "v_depth", -run.v_depth_star * velocity);
+    f.set_attr(s, "v_depth_star", run.v_depth_star);
+    f.set_attr(s, "v_depth_star_stderr", run.v_depth_star_stderr);
+  }
   f.commit();
 }
 

@@ -164,6 +164,60 @@ TEST(Inputs, ShearPointIsReadAndCheckedForConsistency) {
   }
 }
 
+TEST(Inputs, DepthSlopeStandsInWhenThePassesOutlastTheRun) {
+  // docs/model.md, "Measurements": a sheared run with fewer than 100 passes and most of its
+  // insertions still open gives its mean-depth slope as vp*; with enough passes, or in a
+  // static bed, the band transit stays.
+  ScratchDir dir("depth_slope");
+  ShearRun run;
+  run.v_p_star = 0.004;
+  run.v_p_star_stderr = 0.002;
+  run.v_depth_star = 0.0021;
+  run.v_depth_star_stderr = 0.0003;
+  run.n_passes = 12;
+  run.n_inserted = 76;
+  const auto slow = dir.file("slow.h5");
+  testing::write_shear_file(slow, run);
+  auto p = read_shear_point(slow);
+  EXPECT_TRUE(p.drift_from_depth_slope);
+  EXPECT_DOUBLE_EQ(p.v_p_star, 0.0021);
+  EXPECT_DOUBLE_EQ(p.v_p_star_stderr, 0.0003);
+
+  // No pass at all: fitted from its slope, not set aside as a run without passes.
+  run.n_passes = 0;
+  run.v_p_star = run.v_p_star_stderr = std::numeric_limits<double>::quiet_NaN();
+  const auto none = dir.file("none.h5");
+  testing::write_shear_file(none, run);
+  const auto inputs = read_fit_inputs({none});
+  ASSERT_EQ(inputs.shear_points.size(), 1u);
+  EXPECT_TRUE(inputs.runs_without_passes.empty());
+  EXPECT_DOUBLE_EQ(inputs.shear_points[0].v_p_star, 0.0021);
+
+  // 100 passes, or half the insertions passed: the transit.
+  run.v_p_star = 0.004;
+  run.v_p_star_stderr = 0.0002;
+  run.n_passes = 100;
+  run.n_inserted = 300;
+  const auto many = dir.file("many.h5");
+  testing::write_shear_file(many, run);
+  p = read_shear_point(many);
+  EXPECT_FALSE(p.drift_from_depth_slope);
+  EXPECT_DOUBLE_EQ(p.v_p_star, 0.004);
+  run.n_passes = 40;
+  run.n_inserted = 70;
+  const auto half = dir.file("half.h5");
+  testing::write_shear_file(half, run);
+  EXPECT_FALSE(read_shear_point(half).drift_from_depth_slope);
+
+  // A static bed keeps its transit (and its zero passes set it aside).
+  run.gamma_dot_star = 0;
+  run.n_passes = 0;
+  run.n_inserted = 64;
+  const auto still = dir.file("static.h5");
+  testing::write_shear_file(still, run);
+  EXPECT_EQ(read_fit_inputs({still}).runs_without_passes.size(), 1u);
+}
+
 TEST(Inputs, OtherStagesAreRefused) {
   ScratchDir dir("other_stage");
   const auto path = dir.file("prepare.h5");
