@@ -419,7 +419,7 @@ class StudyReportVariants(unittest.TestCase):
         slow = low_shear_v_p_star(0.003, 2, cls.PASSING, 1.0)
         run("R2_gd0.003_slow", 2, 0.003, slow, 0.2, n_passes=3,
             extra=dict(n_inserted=64, v_depth_star=slow, v_depth_star_stderr=0.1 * slow, depth_fit_from=30.0,
-                       depth_fit_to=120.0))
+                       depth_fit_to=120.0, v_depth=-slow * math.sqrt(G * D)))
         for gd in (0.5, 1.5):
             run(f"R2_gd{gd}_e0.4", 2, gd, 0.7 * cls.A[2] / gd, 1.2 * gd ** 1.5, e=0.4)
             run(f"R4_gd{gd}_rho250", 4, gd, cls.A[4] / gd, 1.03 * 1.2 * gd ** 1.5, rho=250.0)
@@ -433,7 +433,7 @@ class StudyReportVariants(unittest.TestCase):
             s.attrs["R_t"] = np.float64(6.5)
             s.attrs["n_facets"] = np.int64(1000)
             s.attrs["triangulation"] = np.bytes_("delaunay")
-        fit = os.path.join(cache, "fit.h5")
+        fit = cls.fit = os.path.join(cache, "fit.h5")
         run_fit(shear + [throats], fit)
         cls.result = run_script("--study-dir", cls.study, "--fit", fit, "--shear", *shear, "--throats", throats)
         path = os.path.join(cls.study, "report.md")
@@ -481,6 +481,11 @@ class StudyReportVariants(unittest.TestCase):
         # A run with its passes done keeps the lagged-displacement drift.
         row = next(l for l in runs.splitlines() if "R2_gd0.005.h5" in l)
         self.assertNotIn("depth slope", row)
+        # percola-fit fits the slow run on its depth slope, and marks it.
+        with h5py.File(self.fit, "r") as f:
+            marked = [(float(x), int(m)) for g in f["groups"].values() if "data" in g
+                      for x, m in zip(g["data/gamma_dot_star"][()], g["data/drift_from_depth_slope"][()]) if m]
+        self.assertEqual([round(x, 4) for x, _ in marked], [0.003])
 
     def test_restitution_points_off_the_law_disagree(self):
         self.assertEqual(verdict_of(self.rows, "restitution points"), "disagrees")
